@@ -1,0 +1,24 @@
+"""infocontrol: rank an agent's action sets by the control they give it, before any learning.
+
+Control is measured as the mutual information between the action and the next state,
+M_s = H_s(S') - H_s(S'|A), averaged over states (Fleer & Ritter, ICANN 2017, eqs. 1-4).
+
+The public names are re-exported here; the modules that define them are private in spirit
+(import from ``infocontrol``, not from ``infocontrol.estimators``). ``import infocontrol``
+imports neither pymunk nor matplotlib nor dask.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("infocontrol")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"
+
+__all__: list[str] = ["__version__"]
+
+# --- estimators and control information (estimators.py, control.py, capacity.py) -------------
+
+# --- discretisation, sampling, experiments, ranking (discretize.py, sampling.py, ...) ----------
+
+# --- learning lives in the subpackage infocontrol.learning ------------------------------------

@@ -1,0 +1,130 @@
+"""Validation at the public edge: every check raises an error that names the parameter.
+
+The message shape follows scikit-learn: "The 'n_cells' parameter of VoronoiDiscretizer must be an
+int in the range [1, inf). Got 0 instead." Kernels never validate; wrappers call these first.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+
+def _owner(owner: str | None) -> str:
+    return f" of {owner}" if owner else ""
+
+
+def check_int(value, name: str, *, low=None, high=None, owner: str | None = None) -> int:
+    """Return ``value`` as an int in [low, high] or raise TypeError/ValueError naming ``name``."""
+    lo = "-inf" if low is None else str(low)
+    hi = "inf" if high is None else str(high)
+    rng = f"[{lo}, {hi}{']' if high is not None else ')'}"
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(
+            f"The '{name}' parameter{_owner(owner)} must be an int in the range {rng}. "
+            f"Got {value!r} of type {type(value).__name__} instead."
+        )
+    value = int(value)
+    if (low is not None and value < low) or (high is not None and value > high):
+        raise ValueError(
+            f"The '{name}' parameter{_owner(owner)} must be an int in the range {rng}. "
+            f"Got {value!r} instead."
+        )
+    return value
+
+
+def check_float(
+    value,
+    name: str,
+    *,
+    low=None,
+    high=None,
+    low_open=False,
+    high_open=False,
+    owner: str | None = None,
+) -> float:
+    """Return ``value`` as a finite float in the given interval or raise naming ``name``."""
+    lb = "(" if low_open else "["
+    rb = ")" if (high_open or high is None) else "]"
+    rng = f"{lb}{'-inf' if low is None else low}, {'inf' if high is None else high}{rb}"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(
+            f"The '{name}' parameter{_owner(owner)} must be a float in the range {rng}. "
+            f"Got {value!r} of type {type(value).__name__} instead."
+        )
+    value = float(value)
+    bad = not np.isfinite(value)
+    if low is not None:
+        bad |= value <= low if low_open else value < low
+    if high is not None:
+        bad |= value >= high if high_open else value > high
+    if bad:
+        raise ValueError(
+            f"The '{name}' parameter{_owner(owner)} must be a float in the range {rng}. "
+            f"Got {value!r} instead."
+        )
+    return value
+
+
+def check_option(value, name: str, options, *, owner: str | None = None):
+    """Return ``value`` if it is one of ``options``; otherwise list the valid ones."""
+    if not isinstance(value, str) or value not in options:
+        valid = ", ".join(repr(o) for o in options)
+        raise ValueError(
+            f"The '{name}' parameter{_owner(owner)} must be one of {valid}. Got {value!r} instead."
+        )
+    return value
+
+
+def check_labels(x, name: str, *, allow_empty: bool = False) -> np.ndarray:
+    """Return integer labels as a contiguous 1-D int64 array.
+
+    Accepts any integer dtype, and floats that hold whole numbers (e.g. labels read from a CSV).
+    Rejects NaN/inf, non-whole floats, negative labels, non-1-D input and (unless allowed) empty
+    input, always naming ``name``.
+    """
+    arr = np.asarray(x)
+    if arr.ndim != 1:
+        raise ValueError(f"'{name}' must be a 1-D array of integer labels; got shape {arr.shape}.")
+    if arr.size == 0 and not allow_empty:
+        raise ValueError(f"'{name}' is empty; at least one sample is needed.")
+    if arr.dtype == bool:
+        arr = arr.astype(np.int64)
+    elif np.issubdtype(arr.dtype, np.floating):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"'{name}' contains NaN or infinite values; integer labels expected.")
+        if np.any(arr != np.round(arr)):
+            raise ValueError(f"'{name}' contains non-integer values; integer labels expected.")
+    elif not np.issubdtype(arr.dtype, np.integer):
+        raise TypeError(f"'{name}' must hold integer labels; got an array of dtype {arr.dtype}.")
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    if arr.size and arr.min() < 0:
+        raise ValueError(f"'{name}' contains negative labels; labels must be >= 0.")
+    return arr
+
+
+def check_same_length(**arrays) -> int:
+    """Raise ValueError naming every array when their lengths differ; return the common length."""
+    lengths = {k: len(v) for k, v in arrays.items()}
+    if len(set(lengths.values())) > 1:
+        desc = ", ".join(f"'{k}' has {n}" for k, n in lengths.items())
+        raise ValueError(f"Inputs must have the same length: {desc}.")
+    return next(iter(lengths.values()))
+
+
+def check_finite_2d(X, name: str) -> np.ndarray:
+    """Return ``X`` as a C-contiguous float64 2-D array; reject NaN/inf and empty input."""
+    arr = np.asarray(X, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[:, None]
+    if arr.ndim != 2:
+        raise ValueError(
+            f"'{name}' must be a 2-D array (n_samples, n_features); got shape {arr.shape}."
+        )
+    if arr.shape[0] == 0:
+        raise ValueError(f"'{name}' is empty; at least one sample is needed.")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=1)))
+        raise ValueError(f"'{name}' contains NaN or infinite values (in {bad} rows).")
+    return np.ascontiguousarray(arr)
