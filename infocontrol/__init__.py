@@ -18,6 +18,28 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 __all__: list[str] = ["__version__"]
 
 # --- estimators and control information (estimators.py, control.py, capacity.py) -------------
+from infocontrol.capacity import channel_capacity, empowerment  # noqa: E402
+from infocontrol.control import STATE_WEIGHTS, ControlInformation, control_information  # noqa: E402
+from infocontrol.estimators import (  # noqa: E402
+    ENTROPY_ESTIMATORS,
+    MI_CORRECTIONS,
+    conditional_entropy,
+    entropy,
+    mutual_information,
+)
+
+__all__ += [
+    "ENTROPY_ESTIMATORS",
+    "MI_CORRECTIONS",
+    "STATE_WEIGHTS",
+    "ControlInformation",
+    "channel_capacity",
+    "conditional_entropy",
+    "control_information",
+    "empowerment",
+    "entropy",
+    "mutual_information",
+]
 
 # --- discretisation, sampling, experiments, ranking (discretize.py, sampling.py, ...) ----------
 

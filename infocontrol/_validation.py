@@ -128,3 +128,86 @@ def check_finite_2d(X, name: str) -> np.ndarray:
         bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=1)))
         raise ValueError(f"'{name}' contains NaN or infinite values (in {bad} rows).")
     return np.ascontiguousarray(arr)
+
+
+def check_counts(counts, name: str = "counts") -> np.ndarray:
+    """Return a histogram as a contiguous 1-D int64 array of non-negative whole counts.
+
+    Accepts integer arrays and floats that hold whole numbers. Rejects NaN/inf, negative or
+    non-integer counts, non-1-D input, empty input and an all-zero histogram, naming ``name``.
+    """
+    arr = np.asarray(counts)
+    if arr.ndim != 1:
+        raise ValueError(f"'{name}' must be a 1-D array of counts; got shape {arr.shape}.")
+    if arr.size == 0:
+        raise ValueError(f"'{name}' is empty; a histogram with at least one bin is needed.")
+    if arr.dtype == bool or not (
+        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
+    ):
+        raise TypeError(f"'{name}' must hold integer counts; got an array of dtype {arr.dtype}.")
+    if np.issubdtype(arr.dtype, np.floating):
+        if not np.all(np.isfinite(arr)):
+            raise ValueError(f"'{name}' contains NaN or infinite values; counts expected.")
+        if np.any(arr != np.round(arr)):
+            raise ValueError(f"'{name}' contains non-integer values; counts must be whole numbers.")
+    if np.any(arr < 0):
+        raise ValueError(f"'{name}' contains negative values; counts must be >= 0.")
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    if not arr.any():
+        raise ValueError(f"'{name}' sums to zero; at least one observation is needed.")
+    return arr
+
+
+def check_base(base, name: str = "base") -> float:
+    """Return the natural log of the logarithm base (1.0 for ``None``, i.e. nats)."""
+    if base is None:
+        return 1.0
+    value = check_float(base, name, low=0.0, low_open=True)
+    if value == 1.0:
+        raise ValueError(
+            f"The '{name}' parameter must be a float in the range (0, inf) other than 1, or None "
+            f"for nats. Got {base!r} instead."
+        )
+    return float(np.log(value))
+
+
+def check_option_or_none(value, name: str, options, *, owner: str | None = None):
+    """Like :func:`check_option`, but ``None`` is valid too (and listed)."""
+    if value is None:
+        return None
+    if not isinstance(value, str) or value not in options:
+        valid = ", ".join(repr(o) for o in options)
+        raise ValueError(
+            f"The '{name}' parameter{_owner(owner)} must be None or one of {valid}. "
+            f"Got {value!r} instead."
+        )
+    return value
+
+
+def check_channel(P, name: str = "P", *, atol: float = 1e-9) -> np.ndarray:
+    """Return a channel matrix P[x, y] = p(y | x) as C-contiguous float64; rows must sum to 1."""
+    arr = np.asarray(P)
+    if arr.dtype == bool or not (
+        np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
+    ):
+        raise TypeError(f"'{name}' must be a numeric 2-D array; got dtype {arr.dtype}.")
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    if arr.ndim != 2:
+        raise ValueError(
+            f"'{name}' must be a 2-D array (n_inputs, n_outputs) with P[x, y] = p(y | x); "
+            f"got shape {arr.shape}."
+        )
+    if arr.size == 0:
+        raise ValueError(f"'{name}' is empty; at least one input and one output are needed.")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"'{name}' contains NaN or infinite values.")
+    if np.any(arr < 0):
+        raise ValueError(f"'{name}' contains negative probabilities.")
+    sums = arr.sum(axis=1)
+    bad = np.flatnonzero(np.abs(sums - 1.0) > atol)
+    if bad.size:
+        raise ValueError(
+            f"The rows of '{name}' must sum to 1 (P[x, y] = p(y | x)); row {int(bad[0])} sums to "
+            f"{sums[bad[0]]!r} ({bad.size} rows off by more than {atol})."
+        )
+    return arr

@@ -1,0 +1,529 @@
+"""Control information of an MDP: the per-state mutual information between action and next state.
+
+Fleer & Ritter (ICANN 2017), eqs. (1)-(4): for each state s, M_s = H_s(S') - H_s(S' | A), and its
+expectation over states. Estimated from (s, a, s') integer labels in one pass of numba kernels.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import xarray as xr
+
+from infocontrol._kernels import control as _ck
+from infocontrol._random import as_seed_sequence
+from infocontrol._validation import (
+    check_base,
+    check_channel,
+    check_int,
+    check_labels,
+    check_option,
+    check_option_or_none,
+    check_same_length,
+)
+from infocontrol.estimators import (
+    _DEFAULT_PARTITIONS,
+    _DEFAULT_SHUFFLES,
+    ENTROPY_ESTIMATORS,
+    MI_CORRECTIONS,
+    _extrapolate,
+)
+from infocontrol.exceptions import UndersampledWarning
+
+__all__ = ["ControlInformation", "STATE_WEIGHTS", "control_information"]
+
+#: Names accepted by the ``state_weights`` parameter.
+STATE_WEIGHTS = ("visits", "uniform")
+
+
+@dataclass(frozen=True)
+class ControlInformation:
+    """Result of :func:`control_information` (and :func:`infocontrol.empowerment`).
+
+    Attributes
+    ----------
+    expected : float
+        The state-weighted mean of the per-state mutual information (eq. 4), in ``units``.
+    per_state : xarray.Dataset
+        Over dim ``state`` (all labels 0..n_states-1): ``visits``, ``entropy`` (eq. 1),
+        ``conditional_entropy`` (eq. 2), ``mutual_information`` (eq. 3, corrected if a correction
+        was asked for), ``n_actions_seen``, ``n_next_states_seen``, ``n_pairs_seen`` and
+        ``weight``. Unvisited states have visits 0, weight 0 and NaN estimates.
+    stderr : float
+        Bootstrap standard error of ``expected``; NaN when ``n_bootstrap == 0``.
+    ci : tuple of float
+        95% bootstrap percentile interval of ``expected``; (nan, nan) when ``n_bootstrap == 0``.
+    n_samples : int
+        Number of (s, a, s') transitions.
+    n_states_visited : int
+        Number of states with at least one transition.
+    mean_samples_per_state : float
+        n_samples / n_states_visited.
+    mean_samples_per_state_action : float
+        n_samples / (number of visited (state, action) pairs). Below ~5 the plug-in conditional
+        entropy is near 0 and the plug-in MI is mostly next-state spread (see the README).
+    estimator : str
+        Entropy estimator used.
+    correction : str
+        MI correction used, ``"none"`` if none.
+    units : str
+        ``"nats"``, ``"bits"`` or ``"log base b"``.
+    n_bootstrap : int
+        Number of bootstrap replicates behind ``stderr`` and ``ci``.
+    """
+
+    expected: float
+    per_state: xr.Dataset
+    stderr: float
+    ci: tuple[float, float]
+    n_samples: int
+    n_states_visited: int
+    mean_samples_per_state: float
+    mean_samples_per_state_action: float
+    estimator: str
+    correction: str
+    units: str
+    n_bootstrap: int
+
+
+# --- shared by control_information and empowerment -------------------------------------------
+
+
+def _units(base) -> str:
+    if base is None:
+        return "nats"
+    if float(base) == 2.0:
+        return "bits"
+    return f"log base {float(base):g}"
+
+
+def _check_transitions(states, actions, next_states, n_states, n_actions):
+    """Validate (s, a, s') labels; return them as int64 with n_states, n_actions, n_next."""
+    s = check_labels(states, "states")
+    a = check_labels(actions, "actions")
+    sp = check_labels(next_states, "next_states")
+    check_same_length(states=s, actions=a, next_states=sp)
+    top_s = int(s.max()) + 1
+    if n_states is None:
+        n_states = max(top_s, int(sp.max()) + 1)
+    else:
+        n_states = check_int(n_states, "n_states", low=1)
+        if top_s > n_states:
+            raise ValueError(
+                f"'states' contains the label {top_s - 1}, but n_states={n_states}: labels must "
+                "be in [0, n_states)."
+            )
+    top_a = int(a.max()) + 1
+    if n_actions is None:
+        n_actions = top_a
+    else:
+        n_actions = check_int(n_actions, "n_actions", low=1)
+        if top_a > n_actions:
+            raise ValueError(
+                f"'actions' contains the label {top_a - 1}, but n_actions={n_actions}: labels "
+                "must be in [0, n_actions)."
+            )
+    n_next = int(sp.max()) + 1
+    if n_next > (2**62) // max(n_actions, 1):
+        # (action, next state) keys would overflow int64: relabel next states compactly.
+        uniq, sp = np.unique(sp, return_inverse=True)
+        sp = np.ascontiguousarray(sp, dtype=np.int64)
+        n_next = int(uniq.size)
+    return s, a, sp, n_states, n_actions, n_next
+
+
+def _state_weights(visits: np.ndarray, mode: str, usable: np.ndarray) -> np.ndarray:
+    mask = (visits > 0) & usable
+    w = np.where(mask, visits, 0).astype(np.float64) if mode == "visits" else mask.astype(float)
+    total = w.sum()
+    return w / total if total > 0 else w
+
+
+def _bootstrap(estimate_expected, n, children, progress: bool, what: str):
+    """Bootstrap over transitions: resample indices, re-estimate the expectation."""
+    values = np.empty(len(children))
+    iterator = range(len(children))
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, desc=f"bootstrap {what}", unit="replicate")
+    for b in iterator:
+        gen = np.random.default_rng(children[b])
+        idx = gen.integers(0, n, size=n)
+        values[b] = estimate_expected(idx, gen)
+    finite = values[np.isfinite(values)]
+    if finite.size < 2:
+        return math.nan, (math.nan, math.nan)
+    stderr = float(np.std(finite, ddof=1))
+    lo, hi = np.percentile(finite, [2.5, 97.5])
+    return stderr, (float(lo), float(hi))
+
+
+def _dataset(per_state: dict, units: str, attrs: dict) -> xr.Dataset:
+    long_names = {
+        "visits": ("number of transitions from the state", "1"),
+        "weight": ("weight of the state in the expectation", "1"),
+        "entropy": ("entropy of the next state, H_s(S') (eq. 1)", units),
+        "conditional_entropy": ("conditional entropy of the next state, H_s(S'|A) (eq. 2)", units),
+        "mutual_information": ("mutual information of action and next state, M_s (eq. 3)", units),
+        "empowerment": ("channel capacity of p(s'|s, a) over the actions seen", units),
+        "n_actions_seen": ("distinct actions taken in the state", "1"),
+        "n_next_states_seen": ("distinct next states reached from the state", "1"),
+        "n_pairs_seen": ("distinct (action, next state) pairs of the state", "1"),
+        "policy_coverage": ("policy mass of the actions seen in the state", "1"),
+    }
+    n = len(per_state["visits"])
+    data_vars = {}
+    for name, values in per_state.items():
+        long_name, unit = long_names[name]
+        data_vars[name] = ("state", values, {"long_name": long_name, "units": unit})
+    return xr.Dataset(data_vars, coords={"state": np.arange(n)}, attrs=attrs)
+
+
+def _finish(
+    expected,
+    per_state,
+    stderr,
+    ci,
+    n,
+    n_pairs_total,
+    estimator,
+    correction,
+    base,
+    attrs,
+    n_bootstrap,
+):
+    visits = per_state["visits"]
+    n_visited = int(np.count_nonzero(visits))
+    units = _units(base)
+    attrs = {**attrs, "units": units, "expected": float(expected)}
+    return ControlInformation(
+        expected=float(expected),
+        per_state=_dataset(per_state, units, attrs),
+        stderr=float(stderr),
+        ci=(float(ci[0]), float(ci[1])),
+        n_samples=int(n),
+        n_states_visited=n_visited,
+        mean_samples_per_state=n / n_visited,
+        mean_samples_per_state_action=n / max(int(n_pairs_total), 1),
+        estimator=estimator,
+        correction=correction or "none",
+        units=units,
+        n_bootstrap=int(n_bootstrap),
+    )
+
+
+# --- control information ----------------------------------------------------------------------
+
+
+def _per_state_mi(
+    s, a, sp, n_states, n_next, code, correction, policy, gen, n_shuffles, n_partitions
+):
+    """Per-state arrays (before the state weighting) for one data set."""
+    order, offsets = _ck.group_by_state(s, n_states)
+    a_sorted = np.ascontiguousarray(a[order])
+    sp_sorted = np.ascontiguousarray(sp[order])
+    want_bayes = correction == "panzeri_treves"
+    h, hc, n_act, n_nxt, n_pairs, coverage, r_state, r_pairs = _ck.per_state_entropies(
+        offsets, a_sorted, sp_sorted, n_next, code, policy, want_bayes
+    )
+    visits = np.diff(offsets)
+    visited = visits > 0
+    mi = h - hc
+    if correction == "panzeri_treves":
+        bias = np.zeros(n_states)
+        bias[visited] = (r_pairs[visited] - (r_state[visited] - 1.0)) / (2.0 * visits[visited])
+        mi = mi - bias
+    elif correction == "shuffle":
+        null = np.zeros(n_states)
+        for _ in range(n_shuffles):
+            shuffled = _ck.shuffle_within_groups(offsets, a_sorted, gen.random(s.size))
+            h0, hc0 = _ck.per_state_entropies(
+                offsets, shuffled, sp_sorted, n_next, code, policy, False
+            )[:2]
+            null += h0 - hc0
+        mi = mi - null / n_shuffles
+    elif correction == "extrapolation":
+        means = []
+        positions = np.arange(s.size, dtype=np.int64)
+        for n_parts in (2, 4):
+            total = np.zeros(n_states)
+            used = np.zeros(n_states)
+            for _ in range(n_partitions):
+                within = _ck.shuffle_within_groups(offsets, positions, gen.random(s.size))
+                perm, part_offsets = _ck.split_groups(offsets, within, n_parts)
+                hp, hcp = _ck.per_state_entropies(
+                    part_offsets, a_sorted[perm], sp_sorted[perm], n_next, code, policy, False
+                )[:2]
+                mip = (hp - hcp).reshape(n_states, n_parts)
+                filled = np.isfinite(mip)
+                total += np.where(filled, mip, 0.0).sum(axis=1)
+                used += filled.sum(axis=1)
+            means.append(np.divide(total, used, out=np.full(n_states, np.nan), where=used > 0))
+        mi = _extrapolate(mi, means[0], means[1])
+    return {
+        "visits": visits,
+        "entropy": h,
+        "conditional_entropy": hc,
+        "mutual_information": np.where(visited, mi, np.nan),
+        "n_actions_seen": n_act,
+        "n_next_states_seen": n_nxt,
+        "n_pairs_seen": n_pairs,
+        "coverage": coverage,
+    }
+
+
+def control_information(
+    states,
+    actions,
+    next_states,
+    *,
+    estimator="plugin",
+    correction=None,
+    policy=None,
+    state_weights="visits",
+    n_states=None,
+    n_actions=None,
+    base=None,
+    rng=None,
+    n_bootstrap=0,
+    n_shuffles=_DEFAULT_SHUFFLES,
+    n_partitions=_DEFAULT_PARTITIONS,
+    progress=False,
+) -> ControlInformation:
+    """Per-state and expected mutual information between action and next state of an MDP.
+
+    Parameters
+    ----------
+    states, actions, next_states : array_like of int, shape (n_samples,)
+        Transitions (s, a, s') as non-negative integer labels (e.g. Voronoi cells and action
+        indices). Whole-valued floats are accepted.
+    estimator : str, default="plugin"
+        Entropy estimator for H_s(S') and each H_s(S' | a), one of
+        ``infocontrol.ENTROPY_ESTIMATORS`` (see :func:`infocontrol.entropy`). For ``nsb`` and
+        ``shrinkage`` the alphabet of S' in state s is the set of next states seen from s.
+    correction : {None, "shuffle", "panzeri_treves", "extrapolation"}, default=None
+        Bias correction of each M_s, as in :func:`infocontrol.mutual_information`, applied
+        state by state (``shuffle`` permutes the actions within each state; ``extrapolation``
+        subsamples each state's transitions).
+    policy : array_like, shape (n_actions,) or (n_states, n_actions), optional
+        P(a | s) to evaluate M_s under; ``None`` uses the empirical frequencies of the actions in
+        each state. Rows must sum to 1. Only with ``estimator="plugin"`` and no correction
+        (corrections assume the actions were sampled with their empirical frequencies). Actions
+        never taken in s are left out and the rest renormalised; ``per_state.policy_coverage``
+        records the policy mass that was kept, and states with none carry no weight.
+    state_weights : {"visits", "uniform"}, default="visits"
+        Weights of eq. (4): the empirical state distribution, or uniform over visited states.
+    n_states, n_actions : int, optional
+        Number of state and action labels; default: largest label + 1. ``per_state`` covers
+        states 0..n_states-1.
+    base : float, optional
+        Logarithm base of the results; ``None`` means nats.
+    rng : None, int, numpy.random.SeedSequence or numpy.random.Generator, optional
+        Randomness of the shuffle/extrapolation corrections and of the bootstrap. Independent
+        streams are spawned for the estimate and each replicate, so a seed fixes everything.
+    n_bootstrap : int, default=0
+        Number of bootstrap replicates (transitions resampled with replacement) behind
+        ``stderr`` and ``ci``; 0 leaves them NaN.
+    n_shuffles : int, default=20
+        Permutations averaged by ``correction="shuffle"``.
+    n_partitions : int, default=4
+        Random partitions averaged per data fraction by ``correction="extrapolation"``.
+    progress : bool, default=False
+        Show a tqdm progress bar over the bootstrap replicates.
+
+    Returns
+    -------
+    ControlInformation
+        ``expected`` (eq. 4), ``per_state`` (xarray.Dataset over ``state``), ``stderr``, ``ci``
+        and the sampling adequacy: ``n_samples``, ``n_states_visited``,
+        ``mean_samples_per_state``, ``mean_samples_per_state_action``.
+
+    Raises
+    ------
+    ValueError
+        Empty, non-1-D, negative, NaN or non-integer labels; different lengths; labels beyond
+        ``n_states``/``n_actions``; unknown ``estimator``, ``correction`` or ``state_weights``
+        (the message lists the valid names); a policy of the wrong shape, with negative entries
+        or rows not summing to 1, or combined with a non-plug-in estimator or a correction;
+        ``correction="panzeri_treves"`` with an estimator other than ``"plugin"``.
+    TypeError
+        Non-integer label arrays or parameters of the wrong type.
+
+    Notes
+    -----
+    M_s = H_s(S') - sum_a P(a|s) H_s(S' | a) (eqs. 1-3), in nats unless ``base`` is given, and
+    ``expected`` = sum_s w_s M_s (eq. 4). Samples are grouped by state with a counting sort and by
+    (action, next state) with a sort inside each state: O(N log(N / n_states)) time, O(N) memory,
+    no Python loop over states. A correction multiplies the cost by ``n_shuffles`` (shuffle) or
+    by ``1 + 2 n_partitions`` (extrapolation); ``nsb`` is ~100x slower than the others.
+
+    Bias and which combination to use (measured on synthetic MDPs with known p(s'|s, a), 17
+    actions, 3-8 next states per (state, action); ``examples/estimator_regimes.py`` prints the
+    table of the README):
+
+    - The plug-in M_s is biased **upward**: H_s(S'|A) is underestimated by about
+      sum_a (R_sa - 1) / (2 n_s), far more than H_s(S'). At 200 samples per state (~12 per
+      pair) it is ~10% too high; at 20 per state (~1 per pair) plug-in H_s(S'|A) is ~0 and
+      M_s is mostly the spread of next states.
+    - ~200 samples per state: ``correction="panzeri_treves"`` or ``"extrapolation"`` with
+      ``plugin`` come within a few percent; ``estimator="grassberger"`` or ``"jackknife"``
+      halve the plug-in error.
+    - ~20 samples per state: no estimator is accurate; ``shuffle`` gives a conservative
+      (downward) value and the ranking of action sets is more trustworthy than the numbers.
+      Check ``mean_samples_per_state_action``.
+
+    The bootstrap resamples transitions independently, which understates the error of strongly
+    autocorrelated trajectories (use independent runs for those).
+
+    References
+    ----------
+    .. [1] C. Fleer, H. Ritter, "Comparing action sets: mutual information as a measure of
+       control", ICANN 2017, LNCS 10613, pp. 68-75.
+    .. [2] S. Panzeri, A. Treves, "Analytical estimates of limited sampling biases in different
+       information measures", Network 7 (1996).
+
+    Examples
+    --------
+    >>> import infocontrol as ic
+    >>> s = [0, 0, 0, 0, 1, 1, 1, 1]
+    >>> a = [0, 1, 0, 1, 0, 1, 0, 1]
+    >>> s_next = [2, 3, 2, 3, 2, 2, 2, 2]   # in state 0 the action decides, in state 1 it does not
+    >>> ci = ic.control_information(s, a, s_next, n_states=4)
+    >>> round(ci.expected, 6)               # (ln 2 + 0) / 2
+    0.346574
+    >>> ci.per_state.mutual_information.values[:2].round(6)
+    array([0.693147, 0.      ])
+    >>> ci.n_states_visited, ci.mean_samples_per_state
+    (2, 4.0)
+    """
+    code = ENTROPY_ESTIMATORS.index(check_option(estimator, "estimator", ENTROPY_ESTIMATORS))
+    check_option_or_none(correction, "correction", MI_CORRECTIONS)
+    check_option(state_weights, "state_weights", STATE_WEIGHTS)
+    log_base = check_base(base)
+    n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0)
+    n_shuffles = check_int(n_shuffles, "n_shuffles", low=1)
+    n_partitions = check_int(n_partitions, "n_partitions", low=1)
+    s, a, sp, n_states, n_actions, n_next = _check_transitions(
+        states, actions, next_states, n_states, n_actions
+    )
+    if correction == "panzeri_treves" and estimator != "plugin":
+        raise ValueError(
+            "correction='panzeri_treves' corrects the plug-in bias and needs estimator='plugin'; "
+            f"got estimator={estimator!r}."
+        )
+    policy_arr = _check_policy(policy, n_states, n_actions, estimator, correction)
+
+    seeds = as_seed_sequence(rng).spawn(n_bootstrap + 1)
+
+    def estimate(s_, a_, sp_, gen):
+        per = _per_state_mi(
+            s_,
+            a_,
+            sp_,
+            n_states,
+            n_next,
+            code,
+            correction,
+            policy_arr,
+            gen,
+            n_shuffles,
+            n_partitions,
+        )
+        usable = per["coverage"] > 0 if policy is not None else np.ones(n_states, dtype=bool)
+        w = _state_weights(per["visits"], state_weights, usable)
+        mi = per["mutual_information"]
+        expected = float(np.sum(w[w > 0] * mi[w > 0]))
+        return per, w, expected
+
+    per, w, expected = estimate(s, a, sp, np.random.default_rng(seeds[0]))
+    if policy is not None and np.any((per["visits"] > 0) & ~(per["coverage"] > 0)):
+        warnings.warn(
+            "Some visited states saw no action with positive policy mass; they carry no weight.",
+            UndersampledWarning,
+            stacklevel=2,
+        )
+    stderr, ci = math.nan, (math.nan, math.nan)
+    if n_bootstrap:
+        stderr, ci = _bootstrap(
+            lambda idx, gen: estimate(s[idx], a[idx], sp[idx], gen)[2],
+            s.size,
+            seeds[1:],
+            progress,
+            "control_information",
+        )
+
+    scale = 1.0 / log_base
+    per_state = {
+        "visits": per["visits"],
+        "weight": w,
+        "entropy": per["entropy"] * scale,
+        "conditional_entropy": per["conditional_entropy"] * scale,
+        "mutual_information": per["mutual_information"] * scale,
+        "n_actions_seen": per["n_actions_seen"],
+        "n_next_states_seen": per["n_next_states_seen"],
+        "n_pairs_seen": per["n_pairs_seen"],
+    }
+    if policy is not None:
+        per_state["policy_coverage"] = per["coverage"]
+    config = {
+        "estimator": estimator,
+        "correction": correction,
+        "state_weights": state_weights,
+        "policy": "empirical" if policy is None else "given",
+        "n_bootstrap": n_bootstrap,
+        "n_shuffles": n_shuffles,
+        "n_partitions": n_partitions,
+        "base": base,
+    }
+    attrs = {
+        "quantity": "control information",
+        "estimator": estimator,
+        "correction": correction or "none",
+        "state_weights": state_weights,
+        "config": json.dumps(config),
+    }
+    n_action_pairs = int(np.count_nonzero(np.bincount(s * n_actions + a)))
+    return _finish(
+        expected * scale,
+        per_state,
+        stderr * scale,
+        (ci[0] * scale, ci[1] * scale),
+        s.size,
+        n_action_pairs,
+        estimator,
+        correction,
+        base,
+        attrs,
+        n_bootstrap,
+    )
+
+
+def _check_policy(policy, n_states, n_actions, estimator, correction) -> np.ndarray:
+    if policy is None:
+        return np.zeros((0, 0))
+    if estimator != "plugin" or correction is not None:
+        raise ValueError(
+            "A given 'policy' is supported with estimator='plugin' and correction=None only (the "
+            "corrections assume actions sampled at their empirical frequencies); got "
+            f"estimator={estimator!r}, correction={correction!r}."
+        )
+    arr = np.asarray(policy)
+    if arr.ndim == 1:
+        if arr.shape[0] != n_actions:
+            raise ValueError(
+                f"'policy' must have shape (n_actions,) = ({n_actions},) or (n_states, n_actions) "
+                f"= ({n_states}, {n_actions}); got shape {arr.shape}."
+            )
+        arr = check_channel(arr[None, :], "policy")
+        return np.ascontiguousarray(np.broadcast_to(arr, (n_states, n_actions)))
+    if arr.ndim != 2 or arr.shape != (n_states, n_actions):
+        raise ValueError(
+            f"'policy' must have shape (n_actions,) = ({n_actions},) or (n_states, n_actions) = "
+            f"({n_states}, {n_actions}); got shape {arr.shape}."
+        )
+    return check_channel(arr, "policy")
