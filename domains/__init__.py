@@ -1,0 +1,1 @@
+"""Domains for infocontrol: environments to rank action sets on (the library knows none of them)."""

@@ -1,0 +1,477 @@
+"""The mediated-interaction task of Fleer & Ritter (2017) as a Gymnasium environment."""
+
+from __future__ import annotations
+
+import math
+import operator
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from .frames import FRAMES, PICKS, Frame, salient_points
+from .physics import DISC, HOOK, PhysicsConfig, TablePhysics
+
+__all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "action_meaning"]
+
+SCENARIOS = ("single", "mediated", "mixed")
+N_ACTIONS = 17
+_DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
+_BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
+
+
+def action_meaning(action: int) -> tuple[str, str]:
+    """The (pick, direction) of an action number.
+
+    Action 0 is rest (pick ``center``, no force); action ``1 + 4*k + j`` picks ``k`` in
+    (disc, hook_tip, corner, hook_end) and pushes along ``j`` in (+e1, -e1, +e2, -e2).
+
+    Examples
+    --------
+    >>> action_meaning(0)
+    ('center', 'rest')
+    >>> action_meaning(1 + 4 * 2 + 3)
+    ('corner', '-e2')
+    """
+    a = operator.index(action)
+    if not 0 <= a < N_ACTIONS:
+        raise ValueError(f"The 'action' must be an int in the range [0, 16]. Got {action!r}.")
+    if a == 0:
+        return "center", "rest"
+    return PICKS[1 + (a - 1) // 4], _DIRECTIONS[(a - 1) % 4]
+
+
+class MediatedInteractionEnv(gymnasium.Env):
+    """A disc, an L-shaped hook and a goal on a table; bring the disc into the goal area.
+
+    The agent picks one of four locations on the objects (the disc centre, the hook's tip,
+    corner and end) and pushes it along one of four directions of its coordinate frame, or
+    rests. It reaches only locations inside the interaction range (radius 2 m around the
+    origin); when the disc lies outside it (``mediated`` scenario), the hook must pull it in.
+    All numbers are the defaults of the project's DOMAIN.md; changed defaults and their reasons
+    are in paper/DOMAIN_CHANGES.md.
+
+    Parameters
+    ----------
+    frame : str or Frame, default "world"
+        The action set: one of :data:`FRAMES` or a user :class:`Frame`.
+    scenario : {"single", "mediated", "mixed"}, default "mixed"
+        ``single``: disc and hook inside the range; ``mediated``: hook inside, disc outside it at
+        ``interaction_radius < |D| <= interaction_radius + mediated_band``; ``mixed``: either, with
+        probability 1/2, drawn per episode.
+    action_noise : float, default 0.1
+        Probability that a uniformly random action (of all 17) is executed instead.
+    max_steps : int, default 100
+        Episode length; the episode is truncated after that many actions.
+    interaction_radius : float, default 2.0
+        Radius R [m] of the interaction range around the origin.
+    goal_radius : float, default 0.4
+        Radius [m] of the goal area around the origin.
+    mediated_band : float, default 1.0
+        Width [m] of the ring outside the range where the ``mediated`` disc starts.
+    goal_reward : float, default 10.0
+        Reward on success (the disc centre inside the goal area), which also terminates.
+    include_goal_distance : bool, default False
+        Append |D - O| to the observation (12 values instead of 11).
+    placement_clearance : float, default 0.02
+        Minimum gap [m] between disc and hook at the start of an episode.
+    dt, n_push, n_settle, linear_damping, push_distance, wall_half_size, disc_radius, hook_long, \
+hook_short, hook_thickness, density, collision_slop, solver_iterations
+        The physics; see :class:`~domains.mediated.physics.PhysicsConfig` (defaults 0.05 s, 5, 5,
+        30 /s, 0.2 m, 4.0 m, 0.15 m, 1.5 m, 0.5 m, 0.1 m, 10 kg/m^2, 0.005 m, 10).
+    fast_physics : bool, default True
+        Call Chipmunk through pymunk's cffi handle (bit-identical to the public API, faster).
+    render_mode : {None, "rgb_array"}
+        ``"rgb_array"``: :meth:`render` returns a uint8 (H, W, 3) picture.
+    render_size : int, default 400
+        Side [px] of the rendered picture.
+
+    Notes
+    -----
+    Actions (a public contract): 0 is rest; ``1 + 4*k + j`` picks ``k`` in (disc, hook_tip,
+    corner, hook_end) and pushes along ``j`` in (+e1, -e1, +e2, -e2) of the frame, computed at the
+    start of the action with the executed pick as fixpoint P. The force is fixed in the world for
+    the action, applied at a point fixed on the body, and calibrated so that a free disc moves
+    ``push_distance``. Picking a location outside the range does nothing but set the pick to
+    ``center``; a no-op runs no physics (the objects are at rest).
+
+    Observation (11 floats): the distances |H-D|, |K-D|, |E-D|, |H-O|, |K-O|, |E-O| [m], then a
+    one-hot of the current pick in the order (center, disc, hook_tip, corner, hook_end); with
+    ``include_goal_distance``, |D-O| follows. The pick persists: the last executed pick,
+    ``center`` after a rest or a refused pick.
+
+    ``info``: ``disc_position`` (2,), ``hook_points`` (3, 2) rows H, K, E, ``hook_angle``,
+    ``pick`` (name), ``executed_action`` (after noise), ``noise`` (the action was replaced),
+    ``success``, ``scenario`` (of the episode).
+
+    Randomness: ``reset(seed=...)`` reseeds ``self.np_random``; placement and action noise draw
+    from it, so a seed and an action sequence give bit-identical observations (every episode is
+    simulated in a freshly built pymunk space). Cost: ~10-20 us per step; see
+    benchmarks/bench_env.py.
+
+    References
+    ----------
+    Fleer, S., & Ritter, H. (2017). Comparing action sets: mutual information as a measure of
+    control. ICANN 2017, LNCS 10613, 68-75. doi:10.1007/978-3-319-68600-4_9
+
+    Examples
+    --------
+    >>> env = MediatedInteractionEnv(frame="disc_hook_goal", scenario="single")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, info["pick"]
+    ((11,), 'center')
+    >>> obs, reward, terminated, truncated, info = env.step(3)  # disc along +e2: to the goal
+    >>> info["pick"], info["executed_action"]
+    ('disc', 3)
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        frame: str | Frame = "world",
+        scenario: str = "mixed",
+        *,
+        action_noise: float = 0.1,
+        max_steps: int = 100,
+        interaction_radius: float = 2.0,
+        goal_radius: float = 0.4,
+        mediated_band: float = 1.0,
+        goal_reward: float = 10.0,
+        include_goal_distance: bool = False,
+        placement_clearance: float = 0.02,
+        dt: float = 0.05,
+        n_push: int = 5,
+        n_settle: int = 5,
+        linear_damping: float = 30.0,
+        push_distance: float = 0.2,
+        wall_half_size: float = 4.0,
+        disc_radius: float = 0.15,
+        hook_long: float = 1.5,
+        hook_short: float = 0.5,
+        hook_thickness: float = 0.1,
+        density: float = 10.0,
+        collision_slop: float = 0.005,
+        solver_iterations: int = 10,
+        fast_physics: bool = True,
+        render_mode: str | None = None,
+        render_size: int = 400,
+    ):
+        owner = "MediatedInteractionEnv"
+        if isinstance(frame, Frame):
+            self.frame = frame
+        elif isinstance(frame, str) and frame in FRAMES:
+            self.frame = FRAMES[frame]
+        else:
+            raise ValueError(
+                f"The 'frame' parameter of {owner} must be a Frame or one of "
+                f"{tuple(FRAMES)}. Got {frame!r} instead."
+            )
+        if scenario not in SCENARIOS:
+            raise ValueError(
+                f"The 'scenario' parameter of {owner} must be one of {SCENARIOS}. "
+                f"Got {scenario!r} instead."
+            )
+        self.scenario = scenario
+        self.action_noise = _check_float(action_noise, "action_noise", 0.0, 1.0)
+        if not isinstance(max_steps, int | np.integer) or isinstance(max_steps, bool):
+            raise TypeError(
+                f"The 'max_steps' parameter of {owner} must be an int in the range [1, inf). "
+                f"Got {max_steps!r} instead."
+            )
+        if max_steps < 1:
+            raise ValueError(
+                f"The 'max_steps' parameter of {owner} must be an int in the range [1, inf). "
+                f"Got {max_steps!r} instead."
+            )
+        self.max_steps = int(max_steps)
+        self.interaction_radius = _check_float(interaction_radius, "interaction_radius", 0.0)
+        self.goal_radius = _check_float(goal_radius, "goal_radius", 0.0)
+        self.mediated_band = _check_float(mediated_band, "mediated_band", 0.0)
+        self.goal_reward = float(goal_reward)
+        self.include_goal_distance = bool(include_goal_distance)
+        self.placement_clearance = _check_float(placement_clearance, "placement_clearance", 0.0)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(
+                f"The 'render_mode' parameter of {owner} must be None or 'rgb_array'. "
+                f"Got {render_mode!r} instead."
+            )
+        self.render_mode = render_mode
+        self.render_size = int(render_size)
+        config = PhysicsConfig(
+            dt=dt,
+            n_push=n_push,
+            n_settle=n_settle,
+            linear_damping=linear_damping,
+            push_distance=push_distance,
+            wall_half_size=wall_half_size,
+            disc_radius=disc_radius,
+            hook_long=hook_long,
+            hook_short=hook_short,
+            hook_thickness=hook_thickness,
+            density=density,
+            collision_slop=collision_slop,
+            iterations=solver_iterations,
+        )
+        if self.goal_radius >= self.interaction_radius:
+            raise ValueError(
+                f"The 'goal_radius' parameter of {owner} must be smaller than "
+                f"'interaction_radius' ({self.interaction_radius}). Got {goal_radius!r} instead."
+            )
+        if self.interaction_radius + self.mediated_band + disc_radius >= wall_half_size:
+            raise ValueError(
+                f"The 'mediated_band' parameter of {owner} puts the disc beyond the walls: "
+                f"interaction_radius + mediated_band + disc_radius must be < wall_half_size "
+                f"({wall_half_size}). Got mediated_band={mediated_band!r}."
+            )
+        self.physics = TablePhysics(config, fast=fast_physics)
+        geometry = self.physics.hook_geometry
+        self._hook_local = geometry.points  # H, K, E in the hook's body frame
+        self._pick_local = ((0.0, 0.0), (0.0, 0.0)) + geometry.points
+        n_obs = 12 if self.include_goal_distance else 11
+        far = 2.0 * math.sqrt(2.0) * wall_half_size  # no two points inside the walls are farther
+        high = np.array([far] * 6 + [1.0] * 5 + [far] * (n_obs - 11), dtype=np.float64)
+        self.observation_space = spaces.Box(0.0, high, dtype=np.float64)
+        self.action_space = spaces.Discrete(N_ACTIONS)
+        self._uniforms: list[float] = []
+        self._next_uniform = 0
+        self._state = None
+        self._pick = 0
+        self._steps = 0
+        self._episode_scenario = scenario
+
+    # -- randomness -----------------------------------------------------------------------
+    def _uniform(self) -> float:
+        i = self._next_uniform
+        if i >= len(self._uniforms):
+            self._uniforms = self.np_random.random(_BUFFER).tolist()
+            i = 0
+        self._next_uniform = i + 1
+        return self._uniforms[i]
+
+    # -- geometry -------------------------------------------------------------------------
+    def _hook_points(self, x, y, angle):
+        c, s = math.cos(angle), math.sin(angle)
+        return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
+
+    def _read_state(self):
+        physics = self.physics
+        disc = physics.disc_position()
+        hx, hy, angle = physics.hook_pose()
+        tip, corner, end = self._hook_points(hx, hy, angle)
+        self._state = (disc, tip, corner, end, (hx, hy), angle)
+
+    def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
+        c, s = math.cos(angle), math.sin(angle)
+        limit = self.physics.config.disc_radius + self.placement_clearance
+        for (ax, ay), (bx, by), radius in self.physics.hook_geometry.capsules:
+            a = (hook_xy[0] + c * ax - s * ay, hook_xy[1] + s * ax + c * ay)
+            b = (hook_xy[0] + c * bx - s * by, hook_xy[1] + s * bx + c * by)
+            if _point_segment_distance(disc, a, b) < limit + radius:
+                return False
+        return True
+
+    def _sample_hook(self):
+        R = self.interaction_radius
+        for _ in range(10_000):
+            angle = math.tau * self._uniform() - math.pi
+            radius = R * math.sqrt(self._uniform())
+            phi = math.tau * self._uniform()
+            xy = (radius * math.cos(phi), radius * math.sin(phi))
+            if all(math.hypot(*p) <= R for p in self._hook_points(xy[0], xy[1], angle)):
+                return xy, angle
+        raise RuntimeError(  # pragma: no cover - only for absurd geometries
+            "Could not place the hook inside the interaction range; is it longer than the range?"
+        )
+
+    def _sample_disc(self, hook_xy, angle, r_low, r_high):
+        for _ in range(10_000):
+            radius = math.sqrt(r_low**2 + (r_high**2 - r_low**2) * self._uniform())
+            phi = math.tau * self._uniform()
+            disc = (radius * math.cos(phi), radius * math.sin(phi))
+            if radius > r_low and self._disc_clear_of_hook(disc, hook_xy, angle):
+                return disc
+        return None
+
+    def _place(self, scenario):
+        R = self.interaction_radius
+        while True:
+            hook_xy, angle = self._sample_hook()
+            if scenario == "single":
+                disc = self._sample_disc(hook_xy, angle, self.goal_radius, R)
+            else:
+                disc = self._sample_disc(hook_xy, angle, R, R + self.mediated_band)
+            if disc is not None:
+                return disc, hook_xy, angle
+
+    # -- gymnasium API --------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode; reseed only when ``seed`` is given.
+
+        ``options`` may hold ``scenario`` (for this episode only) or an explicit placement:
+        ``disc_position`` (x, y), ``hook_position`` (x, y) of the hook's centre of mass and
+        ``hook_angle`` [rad], all three together.
+        """
+        super().reset(seed=seed)
+        if seed is not None:
+            self._uniforms, self._next_uniform = [], 0
+        options = {} if options is None else dict(options)
+        scenario = options.pop("scenario", self.scenario)
+        if scenario not in SCENARIOS:
+            raise ValueError(
+                f"The 'scenario' option of MediatedInteractionEnv.reset must be one of "
+                f"{SCENARIOS}. Got {scenario!r} instead."
+            )
+        placement = [options.pop(k, None) for k in ("disc_position", "hook_position", "hook_angle")]
+        if options:
+            raise ValueError(
+                f"Unknown option(s) for MediatedInteractionEnv.reset: {sorted(options)}. "
+                "Expected 'scenario', 'disc_position', 'hook_position', 'hook_angle'."
+            )
+        if scenario == "mixed":
+            scenario = "single" if self._uniform() < 0.5 else "mediated"
+        if any(p is not None for p in placement):
+            if any(p is None for p in placement):
+                raise ValueError(
+                    "The options 'disc_position', 'hook_position' and 'hook_angle' of "
+                    "MediatedInteractionEnv.reset must be given together."
+                )
+            disc, hook_xy, angle = placement
+            scenario = "custom"
+        else:
+            disc, hook_xy, angle = self._place(scenario)
+        self.physics.place(disc, hook_xy, angle)
+        self._episode_scenario = scenario
+        self._pick = 0
+        self._steps = 0
+        self._read_state()
+        return self._observation(), self._info(-1, False, False)
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("MediatedInteractionEnv.step called before reset.")
+        try:
+            a = operator.index(action)
+        except TypeError:
+            a = -1
+        if not 0 <= a < N_ACTIONS:
+            raise ValueError(
+                f"The 'action' of MediatedInteractionEnv.step must be an int in the range "
+                f"[0, 16]. Got {action!r} instead."
+            )
+        noise = False
+        if self.action_noise > 0.0 and self._uniform() < self.action_noise:
+            a = min(int(self._uniform() * N_ACTIONS), N_ACTIONS - 1)
+            noise = True
+        pick = 0
+        if a != 0:
+            k = 1 + (a - 1) // 4
+            disc, tip, corner, end, centroid, angle = self._state
+            target = (disc, disc, tip, corner, end)[k]
+            if target[0] * target[0] + target[1] * target[1] <= self.interaction_radius**2:
+                pick = k
+                points = salient_points(disc, tip, corner, end, centroid, k)
+                body_angle = self.physics.disc_angle() if k == 1 else angle
+                e1x, e1y, e2x, e2y = self.frame.directions(points, body_angle)
+                j = (a - 1) % 4
+                f = self.physics.push_force
+                if j == 0:
+                    fx, fy = f * e1x, f * e1y
+                elif j == 1:
+                    fx, fy = -f * e1x, -f * e1y
+                elif j == 2:
+                    fx, fy = f * e2x, f * e2y
+                else:
+                    fx, fy = -f * e2x, -f * e2y
+                self.physics.push(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
+                self._read_state()
+        self._pick = pick
+        self._steps += 1
+        dx, dy = self._state[0]
+        success = dx * dx + dy * dy <= self.goal_radius**2
+        truncated = not success and self._steps >= self.max_steps
+        reward = self.goal_reward if success else 0.0
+        return self._observation(), reward, success, truncated, self._info(a, noise, success)
+
+    def _observation(self):
+        (dx, dy), (hx, hy), (kx, ky), (ex, ey), _, _ = self._state
+        hypot = math.hypot
+        pick = self._pick
+        values = [
+            hypot(hx - dx, hy - dy),
+            hypot(kx - dx, ky - dy),
+            hypot(ex - dx, ey - dy),
+            hypot(hx, hy),
+            hypot(kx, ky),
+            hypot(ex, ey),
+            1.0 if pick == 0 else 0.0,
+            1.0 if pick == 1 else 0.0,
+            1.0 if pick == 2 else 0.0,
+            1.0 if pick == 3 else 0.0,
+            1.0 if pick == 4 else 0.0,
+        ]
+        if self.include_goal_distance:
+            values.append(hypot(dx, dy))
+        return np.array(values)
+
+    def _info(self, executed, noise, success):
+        disc, tip, corner, end, _, angle = self._state
+        return {
+            "disc_position": np.array(disc),
+            "hook_points": np.array((tip, corner, end)),
+            "hook_angle": angle,
+            "pick": PICKS[self._pick],
+            "executed_action": executed,
+            "noise": noise,
+            "success": success,
+            "scenario": self._episode_scenario,
+        }
+
+    # -- introspection helpers (used by the figures, the scripted controller, the tests) ---
+    def pick_position(self, pick: str | int) -> tuple[float, float]:
+        """World position [m] of a picking location in the current configuration."""
+        k = PICKS.index(pick) if isinstance(pick, str) else operator.index(pick)
+        disc, tip, corner, end, _, _ = self._state
+        return ((0.0, 0.0), disc, tip, corner, end)[k]
+
+    def frame_directions(self, pick: str | int, frame: Frame | None = None):
+        """The frame's (e1, e2) at a pick in the current configuration, as two (x, y) tuples."""
+        k = PICKS.index(pick) if isinstance(pick, str) else operator.index(pick)
+        frame = self.frame if frame is None else frame
+        disc, tip, corner, end, centroid, angle = self._state
+        body_angle = self.physics.disc_angle() if k == 1 else (angle if k > 1 else 0.0)
+        e1x, e1y, e2x, e2y = frame.directions(
+            salient_points(disc, tip, corner, end, centroid, k), body_angle
+        )
+        return (e1x, e1y), (e2x, e2y)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        from .render import draw_world
+
+        return draw_world(self, size=self.render_size)
+
+
+def _check_float(value, name, low, high=math.inf):
+    owner = "MediatedInteractionEnv"
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise TypeError(
+            f"The '{name}' parameter of {owner} must be a float in the range [{low}, {high}]. "
+            f"Got {value!r} instead."
+        )
+    value = float(value)
+    if not (low <= value <= high) or math.isnan(value):
+        raise ValueError(
+            f"The '{name}' parameter of {owner} must be a float in the range [{low}, {high}]. "
+            f"Got {value!r} instead."
+        )
+    return value
+
+
+def _point_segment_distance(p, a, b):
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    apx, apy = p[0] - a[0], p[1] - a[1]
+    length2 = abx * abx + aby * aby
+    t = 0.0 if length2 == 0.0 else max(0.0, min(1.0, (apx * abx + apy * aby) / length2))
+    return math.hypot(apx - t * abx, apy - t * aby)

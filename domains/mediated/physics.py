@@ -1,0 +1,366 @@
+"""The table-top world of the mediated-interaction domain: a disc and an L-shaped hook in pymunk.
+
+The world is seen from above: no gravity, four thick walls around |x|, |y| <= 4 m, and table
+friction that brings every object to rest before an action ends (the perception has no velocities,
+so the task is only Markov if motion stops when the push stops). One action is ``n_push`` substeps
+of ``space.step(dt)`` with a constant force at a point fixed on the pushed body, followed by
+``n_settle`` substeps without force.
+
+Friction is viscous (``Space.damping``, the same rate for translation and rotation), as
+``linearDamping`` / ``angularDamping`` in a top-down Box2D world such as the paper's. It has no
+static regime, so every push moves what it pushes, the displacement of a free body is linear in the
+force, and all velocities shrink by the same factor ``exp(-linear_damping * dt)`` each substep
+whatever the contacts, which bounds the residual speed after the settle phase.
+paper/DOMAIN_CHANGES.md compares it with the pivot + gear joint friction of pymunk's tank
+example.
+
+Speed: the substep loop calls Chipmunk through pymunk's own cffi handle (``pymunk._chipmunk_cffi``),
+which is 2-3x cheaper per call than the public wrappers and calls the very same C functions, so
+both paths give bit-identical trajectories (a test checks it). If that private module is missing in
+some pymunk version, the public API is used instead.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import pymunk
+
+try:  # the same C functions as pymunk's public methods, without the wrapper overhead
+    from pymunk._chipmunk_cffi import lib as _lib
+
+    _FAST = all(
+        hasattr(_lib, name)
+        for name in (
+            "cpSpaceStep",
+            "cpBodyApplyForceAtWorldPoint",
+            "cpBodyLocalToWorld",
+            "cpBodyGetPosition",
+            "cpBodyGetAngle",
+        )
+    )
+except ImportError:  # pragma: no cover - depends on the installed pymunk
+    _lib = None
+    _FAST = False
+
+__all__ = ["PhysicsConfig", "TablePhysics", "DISC", "HOOK"]
+
+#: Body indices used by :meth:`TablePhysics.push`.
+DISC = 0
+HOOK = 1
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Every number of the simulated table (SI units: m, kg, s).
+
+    Attributes
+    ----------
+    dt : float
+        Substep length [s].
+    n_push : int
+        Substeps during which the push force acts.
+    n_settle : int
+        Substeps without force that follow, so that the objects come to rest.
+    linear_damping : float
+        Viscous table friction [1/s]: every velocity decays as ``exp(-linear_damping * t)``.
+        The default leaves ``exp(-30 * 0.05 * 5) = 5.5e-4`` of the peak speed after the settle
+        phase (~4e-4 m/s after a full push).
+    push_distance : float
+        How far a push moves a free disc from rest [m]; the force magnitude is calibrated from it
+        against the engine itself (:attr:`TablePhysics.push_force`).
+    wall_half_size : float
+        The walls are the square |x|, |y| <= wall_half_size [m].
+    wall_thickness : float
+        Thickness of the static walls [m]; much larger than any substep displacement.
+    disc_radius : float
+        The target object [m].
+    hook_long, hook_short, hook_thickness : float
+        The mediator: an L of a long arm (outer length ``hook_long``) and a short arm (outer length
+        ``hook_short``) of width ``hook_thickness`` [m], one rigid body.
+    density : float
+        Areal density of both objects [kg/m^2] (one material: the hook, 2.7 times the disc's
+        area, is 2.7 times heavier). Only mass ratios matter: the force is calibrated on the disc.
+    collision_slop : float
+        Allowed overlap [m] (pymunk's default 0.1 is far too large for these sizes).
+    iterations : int
+        Chipmunk solver iterations per substep.
+    """
+
+    dt: float = 0.05
+    n_push: int = 5
+    n_settle: int = 5
+    linear_damping: float = 30.0
+    push_distance: float = 0.2
+    wall_half_size: float = 4.0
+    wall_thickness: float = 1.0
+    disc_radius: float = 0.15
+    hook_long: float = 1.5
+    hook_short: float = 0.5
+    hook_thickness: float = 0.1
+    density: float = 10.0
+    collision_slop: float = 0.005
+    iterations: int = 10
+
+    @property
+    def disc_mass(self) -> float:
+        """Disc mass [kg]."""
+        return self.density * math.pi * self.disc_radius**2
+
+    @property
+    def hook_mass(self) -> float:
+        """Hook mass [kg]."""
+        t = self.hook_thickness
+        return self.density * (self.hook_long * t + (self.hook_short - t) * t)
+
+    def __post_init__(self):
+        positive = (
+            "dt",
+            "linear_damping",
+            "push_distance",
+            "wall_half_size",
+            "wall_thickness",
+            "disc_radius",
+            "hook_long",
+            "hook_short",
+            "hook_thickness",
+            "density",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or isinstance(value, bool):
+                raise TypeError(
+                    f"The '{name}' parameter of PhysicsConfig must be a float. "
+                    f"Got {value!r} instead."
+                )
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"The '{name}' parameter of PhysicsConfig must be a float in the range "
+                    f"(0, inf). Got {value!r} instead."
+                )
+        for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1)):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < low:
+                raise ValueError(
+                    f"The '{name}' parameter of PhysicsConfig must be an int in the range "
+                    f"[{low}, inf). Got {value!r} instead."
+                )
+        if not (isinstance(self.collision_slop, int | float) and self.collision_slop >= 0):
+            raise ValueError(
+                "The 'collision_slop' parameter of PhysicsConfig must be a float in the range "
+                f"[0, inf). Got {self.collision_slop!r} instead."
+            )
+        if self.hook_short <= self.hook_thickness or self.hook_long <= self.hook_thickness:
+            raise ValueError(
+                "The hook arms of PhysicsConfig must be longer than 'hook_thickness'. "
+                f"Got hook_long={self.hook_long}, hook_short={self.hook_short}, "
+                f"hook_thickness={self.hook_thickness} instead."
+            )
+
+
+class HookGeometry:
+    """The L-shaped hook in its body frame, whose origin is the centre of mass.
+
+    Before centring, the corner K sits at (0, 0), the long arm runs along +x to the end E and the
+    short arm along +y to the tip H; both picking points on an arm lie on its centre line at the
+    free end face. The two boxes do not overlap, so the mass is spread uniformly.
+    """
+
+    def __init__(self, long: float, short: float, thickness: float):
+        half = 0.5 * thickness
+        long_box = [(-half, -half), (long - half, -half), (long - half, half), (-half, half)]
+        short_box = [(-half, half), (half, half), (half, short - half), (-half, short - half)]
+        area_long = long * thickness
+        area_short = (short - thickness) * thickness
+        cx = (area_long * (0.5 * long - half) + area_short * 0.0) / (area_long + area_short)
+        cy = (area_long * 0.0 + area_short * 0.5 * short) / (area_long + area_short)
+        self.boxes = (
+            [(x - cx, y - cy) for x, y in long_box],
+            [(x - cx, y - cy) for x, y in short_box],
+        )
+        self.areas = (area_long, area_short)
+        #: Local coordinates of hook_tip H, corner K, hook_end E (centre of mass at the origin).
+        self.points = ((0.0 - cx, short - half - cy), (-cx, -cy), (long - half - cx, -cy))
+        #: Capsules (segment end points, radius) that contain each box; used for placement.
+        r = half * math.sqrt(2.0)
+        self.capsules = (
+            ((-half - cx, -cy), (long - half - cx, -cy), r),
+            ((-cx, half - cy), (-cx, short - half - cy), r),
+        )
+        self.thickness = thickness
+
+    def moment(self, mass: float) -> float:
+        """Moment of inertia about the centre of mass of a uniform L of the given mass."""
+        total = sum(self.areas)
+        return sum(
+            pymunk.moment_for_poly(mass * area / total, box)
+            for area, box in zip(self.areas, self.boxes, strict=True)
+        )
+
+
+class TablePhysics:
+    """A pymunk space holding the disc, the hook and the walls; pushes and reads them.
+
+    Parameters
+    ----------
+    config : PhysicsConfig, optional
+        All numbers of the world; the defaults are those of DOMAIN.md.
+    fast : bool, default True
+        Call Chipmunk through pymunk's cffi handle in the substep loop (bit-identical to the
+        public API, 2-3x cheaper per call). ``False`` uses only pymunk's public methods.
+
+    Notes
+    -----
+    :meth:`place` builds a fresh ``Space`` every time (~0.1 ms): a reused space keeps cached
+    contact impulses and a spatial index shaped by its history, and would not replay
+    bit-identically. Bodies: the disc's position is its centre D; the hook's position is its
+    centre of mass, and its points H, K, E are given by :attr:`hook_geometry`.
+
+    Examples
+    --------
+    >>> physics = TablePhysics()
+    >>> physics.place((1.0, 0.0), (-1.0, 0.0), 0.0)
+    >>> physics.push(DISC, (0.0, 0.0), 1.0, 0.0)
+    >>> round(physics.disc_position()[0], 2)
+    1.2
+    """
+
+    def __init__(self, config: PhysicsConfig | None = None, *, fast: bool = True):
+        self.config = config if config is not None else PhysicsConfig()
+        self.fast = bool(fast) and _FAST
+        self.hook_geometry = HookGeometry(
+            self.config.hook_long, self.config.hook_short, self.config.hook_thickness
+        )
+        self.hook_moment = self.hook_geometry.moment(self.config.hook_mass)
+        self.disc_moment = pymunk.moment_for_circle(
+            self.config.disc_mass, 0.0, self.config.disc_radius
+        )
+        self.space = None
+        self.push_force = self._calibrate_force()
+
+    # -- building -------------------------------------------------------------------------
+    def _build(self, disc_xy, hook_xy, hook_angle, *, hook=True):
+        cfg = self.config
+        space = pymunk.Space(threaded=False)
+        space.gravity = (0.0, 0.0)
+        space.damping = math.exp(-cfg.linear_damping)
+        space.collision_slop = cfg.collision_slop
+        space.iterations = cfg.iterations
+        w, r = cfg.wall_half_size, 0.5 * cfg.wall_thickness
+        c = w + r
+        static = space.static_body
+        walls = [
+            pymunk.Segment(static, (-c - r, -c), (c + r, -c), r),
+            pymunk.Segment(static, (c, -c - r), (c, c + r), r),
+            pymunk.Segment(static, (c + r, c), (-c - r, c), r),
+            pymunk.Segment(static, (-c, c + r), (-c, -c - r), r),
+        ]
+        disc = pymunk.Body(cfg.disc_mass, self.disc_moment)
+        disc.position = disc_xy
+        disc_shape = pymunk.Circle(disc, cfg.disc_radius)
+        space.add(*walls, disc, disc_shape)
+        bodies = [disc]
+        shapes = [disc_shape]
+        if hook:
+            body = pymunk.Body(cfg.hook_mass, self.hook_moment)
+            body.angle = hook_angle  # angle before position: pymunk rotates about the cog
+            body.position = hook_xy
+            boxes = [pymunk.Poly(body, box, radius=0.0) for box in self.hook_geometry.boxes]
+            space.add(body, *boxes)
+            bodies.append(body)
+            shapes.extend(boxes)
+        return space, bodies, shapes
+
+    def _calibrate_force(self) -> float:
+        # The engine's own integrator (positions before velocities, damping per substep) decides
+        # how far a unit force carries a free disc; the displacement is linear in the force.
+        space, (disc,), shapes = self._build((0.0, 0.0), None, 0.0, hook=False)
+        self.space, self.bodies, self.shapes = space, [disc], shapes
+        self._run(disc, (0.0, 0.0), 1.0, 0.0)
+        moved = disc.position.x
+        self.space = None
+        return self.config.push_distance / moved
+
+    def place(self, disc_xy, hook_xy, hook_angle) -> None:
+        """Start afresh: disc centre at ``disc_xy``, hook centre of mass at ``hook_xy`` with
+        angle ``hook_angle`` [rad], everything at rest, in a newly built space."""
+        self.space, self.bodies, self.shapes = self._build(
+            (float(disc_xy[0]), float(disc_xy[1])),
+            (float(hook_xy[0]), float(hook_xy[1])),
+            float(hook_angle),
+        )
+        self._handles = [b._body for b in self.bodies]
+
+    # -- acting ---------------------------------------------------------------------------
+    def _run(self, body, local_point, fx, fy):
+        cfg = self.config
+        dt = cfg.dt
+        if self.fast:
+            handle, space = body._body, self.space._space
+            step, apply, to_world = (
+                _lib.cpSpaceStep,
+                _lib.cpBodyApplyForceAtWorldPoint,
+                (_lib.cpBodyLocalToWorld),
+            )
+            force = (fx, fy)
+            # Forces are cleared by every step, so the push is re-applied each substep.
+            for _ in range(cfg.n_push):
+                apply(handle, force, to_world(handle, local_point))
+                step(space, dt)
+            for _ in range(cfg.n_settle):
+                step(space, dt)
+        else:
+            space = self.space
+            for _ in range(cfg.n_push):
+                body.apply_force_at_world_point((fx, fy), body.local_to_world(local_point))
+                space.step(dt)
+            for _ in range(cfg.n_settle):
+                space.step(dt)
+
+    def push(self, body_index: int, local_point, fx: float, fy: float) -> None:
+        """One action: the force (fx, fy) [N], fixed in the world, at ``local_point`` (body
+        frame) of body ``DISC`` or ``HOOK`` for ``n_push`` substeps, then ``n_settle`` without."""
+        self._run(self.bodies[body_index], local_point, fx, fy)
+
+    # -- reading --------------------------------------------------------------------------
+    def disc_position(self) -> tuple[float, float]:
+        """Disc centre D [m]."""
+        if self.fast:
+            p = _lib.cpBodyGetPosition(self._handles[0])
+            return p.x, p.y
+        p = self.bodies[0].position
+        return p.x, p.y
+
+    def hook_pose(self) -> tuple[float, float, float]:
+        """Hook centre of mass [m] and angle [rad]."""
+        if self.fast:
+            h = self._handles[1]
+            p = _lib.cpBodyGetPosition(h)
+            return p.x, p.y, _lib.cpBodyGetAngle(h)
+        b = self.bodies[1]
+        return b.position.x, b.position.y, b.angle
+
+    def disc_angle(self) -> float:
+        """Disc orientation [rad] (it turns only through contacts)."""
+        if self.fast:
+            return _lib.cpBodyGetAngle(self._handles[0])
+        return self.bodies[0].angle
+
+    def max_point_speed(self) -> float:
+        """Largest speed [m/s] of any point of either body (translation plus rotation at the
+        body's farthest point)."""
+        cfg = self.config
+        reach = (cfg.disc_radius, cfg.hook_long)  # hook_long bounds every hook point's lever
+        speed = 0.0
+        for body, lever in zip(self.bodies, reach, strict=False):
+            v = body.velocity
+            speed = max(speed, math.hypot(v.x, v.y) + abs(body.angular_velocity) * lever)
+        return speed
+
+    def overlap(self) -> float:
+        """Deepest penetration [m] between the disc and the hook (0 if they do not touch)."""
+        centre = self.bodies[0].position
+        radius = self.config.disc_radius
+        # Circle against polygon: the depth is the radius minus the centre's signed distance.
+        return max([0.0] + [radius - box.point_query(centre).distance for box in self.shapes[1:]])
