@@ -221,7 +221,7 @@ class TablePhysics:
     --------
     >>> physics = TablePhysics()
     >>> physics.place((1.0, 0.0), (-1.0, 0.0), 0.0)
-    >>> physics.push(DISC, (0.0, 0.0), 1.0, 0.0)
+    >>> physics.push(DISC, (0.0, 0.0), physics.push_force, 0.0)  # a free disc moves 0.2 m
     >>> round(physics.disc_position()[0], 2)
     1.2
     """
