@@ -1,0 +1,100 @@
+"""The table physics: calibration, rest after every action, walls, no interpenetration, no NaN."""
+
+import math
+
+import numpy as np
+import pytest
+
+from domains.mediated import SCENARIOS, MediatedInteractionEnv, PhysicsConfig, TablePhysics
+from domains.mediated.physics import DISC, HOOK
+
+
+def test_a_free_disc_moves_the_push_distance_and_stops():
+    for distance in (0.1, 0.2, 0.35):
+        physics = TablePhysics(PhysicsConfig(push_distance=distance))
+        physics.place((-1.0, 1.0), (2.0, -2.0), 0.3)
+        physics.push(DISC, (0.0, 0.0), 0.0, -physics.push_force)
+        x, y = physics.disc_position()
+        assert x == pytest.approx(-1.0, abs=1e-12)
+        assert y == pytest.approx(1.0 - distance, rel=1e-9)
+        assert physics.max_point_speed() < 1e-2
+
+
+def test_fast_and_public_paths_are_bit_identical():
+    rng = np.random.default_rng(3)
+    runs = []
+    for fast in (True, False):
+        physics = TablePhysics(fast=fast)
+        physics.place((0.3, 0.0), (-0.2, -0.4), 0.5)
+        trace = []
+        for body, point, angle in zip(
+            rng.integers(0, 2, 200), rng.integers(0, 3, 200), rng.uniform(0, 6.3, 200), strict=True
+        ):
+            local = (0.0, 0.0) if body == DISC else physics.hook_geometry.points[point]
+            f = physics.push_force
+            physics.push(int(body), local, f * math.cos(angle), f * math.sin(angle))
+            trace.append(physics.disc_position() + physics.hook_pose())
+        runs.append(np.array(trace))
+        rng = np.random.default_rng(3)
+    assert runs[0].tobytes() == runs[1].tobytes()
+
+
+def test_hook_cannot_be_pushed_through_the_wall_or_the_disc():
+    physics = TablePhysics()
+    physics.place((0.0, -3.5), (0.0, -3.0), 0.0)
+    for _ in range(60):  # the hook pressed down on the disc pressed on the wall
+        physics.push(HOOK, physics.hook_geometry.points[1], 0.0, -physics.push_force)
+    x, y = physics.disc_position()
+    assert y >= -4.0 + 0.15 - 0.01
+    assert physics.overlap() < 0.03
+    hx, hy, _ = physics.hook_pose()
+    assert hy > y
+
+
+def test_hook_geometry():
+    physics = TablePhysics()
+    tip, corner, end = physics.hook_geometry.points
+    assert math.dist(corner, end) == pytest.approx(1.45)  # outer length 1.5, centre line
+    assert math.dist(corner, tip) == pytest.approx(0.45)
+    assert physics.config.hook_mass / physics.config.disc_mass == pytest.approx(
+        (1.5 * 0.1 + 0.4 * 0.1) / (math.pi * 0.15**2)
+    )
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="'dt' parameter of PhysicsConfig"):
+        PhysicsConfig(dt=0.0)
+    with pytest.raises(TypeError, match="'density'"):
+        PhysicsConfig(density="heavy")
+    with pytest.raises(ValueError, match="longer than 'hook_thickness'"):
+        PhysicsConfig(hook_short=0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", SCENARIOS)
+def test_random_walk_keeps_the_physics_right(scenario):
+    """10^5 random actions: at rest after each, inside the walls, no overlap, no NaN."""
+    env = MediatedInteractionEnv(frame="fixpoint_fixpoint", scenario=scenario)
+    env.reset(seed=2024)
+    physics = env.physics
+    limit = physics.config.wall_half_size
+    actions = np.random.default_rng(2024).integers(0, 17, size=100_000).tolist()
+    worst_speed = worst_overlap = worst_disc = worst_hook = 0.0
+    for i, a in enumerate(actions):
+        obs, _, terminated, truncated, info = env.step(a)
+        if info["executed_action"] != 0 and info["pick"] != "center":
+            worst_speed = max(worst_speed, physics.max_point_speed())
+        if i % 7 == 0:  # the shape queries cost more than a step
+            worst_overlap = max(worst_overlap, physics.overlap())
+            worst_hook = max(
+                worst_hook,
+                max(abs(c) for s in physics.shapes[1:] for c in s.bb[:]),
+            )
+        worst_disc = max(worst_disc, abs(info["disc_position"]).max())
+        assert np.isfinite(obs).all()
+        if terminated or truncated:
+            env.reset()
+    assert worst_speed < 1e-2
+    assert worst_disc <= limit - physics.config.disc_radius + 0.01
+    assert worst_hook <= limit + 0.01
+    assert worst_overlap < 0.05
