@@ -64,7 +64,8 @@ def test_degenerate_frames_fall_back():
     angle = 0.3
     for name in ("centroid_fixpoint", "fixpoint_fixpoint"):
         got = FRAMES[name].directions(pts, angle)
-        assert got == pytest.approx((math.cos(angle), math.sin(angle), -math.sin(angle), math.cos(angle)))
+        c, s = math.cos(angle), math.sin(angle)
+        assert got == pytest.approx((c, s, -s, c))
     e1 = _unit((-0.5 - 1.0, 1.0 - 0.5))
     assert FRAMES["disc_hook_fixpoint"].directions(pts) == pytest.approx((*e1, -e1[1], e1[0]))
     pts = _points(2)  # goal_hook_fixpoint at the tip: e2 parallel to e1
