@@ -1,0 +1,116 @@
+"""The numba learner against the dense numpy reference in tests/naive_learning.py."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from infocontrol.learning import RBF, FixedSparse, QLambda, TileCoding
+from tests.naive_learning import NaiveQLambda, phi_of
+
+LOW = np.array([-1.0, 0.0, 0.0])
+HIGH = np.array([1.0, 2.0, 3.0])
+
+
+def make_rep(kind, seed=0):
+    if kind == "rbf":
+        return RBF(LOW, HIGH, n_centers=7, categorical=[2], rng=seed)
+    if kind == "rbf_normalized":
+        return RBF(LOW[:2], HIGH[:2], n_centers=5, resolution=(1.0, 3.0), normalize=True,
+                   bias=False, rng=seed)  # fmt: skip
+    if kind == "sparse":
+        return FixedSparse(LOW, HIGH, bins=[4, 3, 1], categorical=[2])
+    if kind == "tiles":
+        return TileCoding(LOW[:2], HIGH[:2], n_tilings=4, tiles_per_dim=[3, 2])
+    if kind == "tiles_random":
+        return TileCoding(LOW[:2], HIGH[:2], n_tilings=3, tiles_per_dim=2, offsets="random",
+                          rng=seed)  # fmt: skip
+    raise AssertionError(kind)
+
+
+def transitions(rep, n, seed):
+    """Observations partly outside the box (clipping), rewards, ends of both kinds."""
+    rng = np.random.default_rng(seed)
+    span = rep.high - rep.low
+    obs = rng.uniform(rep.low - 0.1 * span, rep.high + 0.1 * span, size=(n + 1, rep.n_dims))
+    rewards = rng.normal(size=n)
+    ends = rng.choice(3, size=n, p=[0.9, 0.05, 0.05])  # 0 continue, 1 terminated, 2 truncated
+    return obs, rewards, ends
+
+
+def run_both(rep, n_steps, seed, **hyper):
+    agent = QLambda(rep, 3, rng=seed, **hyper)
+    naive = NaiveQLambda(rep, 3, uniforms=agent._uniforms.copy(), **hyper)
+    obs, rewards, ends = transitions(rep, n_steps, seed + 1)
+    a, b = agent.reset(obs[0]), naive.reset(obs[0])
+    actions = []
+    for t in range(n_steps):
+        assert a == b, f"step {t}: kernel chose {a}, reference {b}"
+        actions.append(a)
+        term, trunc = ends[t] == 1, ends[t] == 2
+        a = agent.update(obs[t + 1], rewards[t], term, trunc)
+        b = naive.update(obs[t + 1], rewards[t], term, trunc)
+        np.testing.assert_allclose(agent.weights_, naive.W, rtol=1e-9, atol=1e-12)
+        if a == -1:
+            assert b == -1
+            a, b = agent.reset(obs[t + 1]), naive.reset(obs[t + 1])
+    assert agent._upos[0] < 4096 - 3, "test too long for one buffer of uniforms"
+    np.testing.assert_allclose(agent.step_size_, naive.alpha, rtol=1e-12)
+    return agent, naive, actions
+
+
+@pytest.mark.parametrize("kind", ["rbf", "sparse", "tiles"])
+@pytest.mark.parametrize("traces", ["replacing", "accumulating", "capped"])
+@pytest.mark.parametrize("watkins", [False, True])
+def test_kernel_matches_reference_for_every_trace_type(kind, traces, watkins):
+    rep = make_rep(kind)
+    agent, naive, actions = run_both(
+        rep, 150, 3, lam=0.8, gamma=0.9, epsilon=0.3, step_size=0.05, traces=traces,
+        watkins=watkins,
+    )  # fmt: skip
+    assert np.abs(agent.weights_).sum() > 0
+    assert len(set(actions)) == 3
+
+
+@pytest.mark.parametrize("kind", ["rbf", "rbf_normalized", "sparse", "tiles", "tiles_random"])
+@pytest.mark.parametrize("step_size", [0.1, "boyan", "dabney"])
+def test_kernel_matches_reference_for_every_step_size(kind, step_size):
+    rep = make_rep(kind, seed=5)
+    run_both(rep, 120, 11, lam=0.6, gamma=0.95, epsilon=0.2, step_size=step_size,
+             traces="capped", watkins=False)  # fmt: skip
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    lam=st.floats(0.0, 1.0),
+    gamma=st.floats(0.0, 1.0),
+    epsilon=st.sampled_from([0.0, 0.1, 1.0]),
+    traces=st.sampled_from(["replacing", "accumulating", "capped"]),
+    watkins=st.booleans(),
+)
+def test_kernel_matches_reference_on_random_hyperparameters(
+    seed, lam, gamma, epsilon, traces, watkins
+):
+    rep = make_rep("sparse")
+    run_both(rep, 60, seed % 1000, lam=lam, gamma=gamma, epsilon=epsilon, step_size=0.1,
+             traces=traces, watkins=watkins)  # fmt: skip
+
+
+@pytest.mark.parametrize("kind", ["rbf", "rbf_normalized", "sparse", "tiles", "tiles_random"])
+def test_feature_maps_match_reference(kind):
+    rep = make_rep(kind, seed=2)
+    obs, _, _ = transitions(rep, 50, 9)
+    expected = np.array([phi_of(rep)(rep, x) for x in obs])
+    np.testing.assert_allclose(rep.transform(obs), expected, rtol=1e-12, atol=1e-300)
+
+
+def test_watkins_cuts_traces_only_after_exploratory_actions():
+    rep = make_rep("sparse")
+    agent = QLambda(rep, 3, lam=1.0, gamma=1.0, epsilon=1.0, step_size=0.1, watkins=True, rng=0)
+    obs, _, _ = transitions(rep, 40, 1)
+    agent.reset(obs[0])
+    for x in obs[1:]:
+        q_before = agent.q_values(x)
+        a = agent.update(x, 1.0, False, False)
+        exploratory = q_before[a] < q_before.max()
+        assert (np.count_nonzero(agent.traces_) == 0) == exploratory
