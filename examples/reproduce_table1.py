@@ -1,0 +1,570 @@
+"""Reproduce Table 1 of Fleer & Ritter (ICANN 2017) end to end.
+
+For each of the six coordinate frames (action sets) of the mediated-interaction domain:
+
+1. **Control.** A uniform random walk collects (s, a, s') tuples; the 11-D perception is
+   tessellated into Voronoi cells; eqs. (1)-(4) give the expected mutual information M between
+   action and next state -- with the paper's plug-in estimator and with bias-corrected ones.
+2. **Learning.** epsilon-greedy Q(lambda) with linear function approximation (Gaussian RBF and a
+   binary fixed sparse representation) learns each of the three scenarios; the greedy policy is
+   evaluated at checkpoints, and R_global sums the mean return <R> over scenarios,
+   representations and checkpoints.
+
+Then the two rankings are compared (Spearman rho, Kendall tau, bootstrap interval, exact
+permutation p-value) and printed next to the paper's Table 1.
+
+Every unit of work (one MI run of one frame, one learning run of one frame x scenario x
+representation) is independent, seeded from one ``SeedSequence``, executed through any
+``concurrent.futures.Executor`` (local processes, or a Dask cluster), and written to ``--out`` as
+soon as it finishes, keyed by its configuration: the same command after an interruption resumes.
+
+    python examples/reproduce_table1.py                       # quick scale, minutes
+    python examples/reproduce_table1.py --scale paper --jobs 2 --out results/paper
+    python examples/reproduce_table1.py --scale paper --dask tcp://scheduler:8786
+    python examples/reproduce_table1.py --scale smoke --dask-local 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run from a source checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+import infocontrol as ic  # noqa: E402
+from infocontrol.learning import RBF, FixedSparse, QLambda, run_learning  # noqa: E402
+
+# The paper's Table 1 (R_global, M in nats), for the side-by-side comparison.
+PAPER_TABLE1 = {
+    "disc_hook_goal": ((1183.25, 36.3358), (1.8147, 0.0020)),
+    "disc_hook_fixpoint": ((650.54, 38.2204), (1.7786, 0.0028)),
+    "fixpoint_fixpoint": ((547.015, 50.0568), (1.7581, 0.0029)),
+    "goal_hook_fixpoint": ((471.995, 41.7003), (1.8038, 0.0015)),
+    "centroid_fixpoint": ((235.925, 23.3319), (1.7645, 0.0032)),
+    "world": ((135.96, 9.23605), (1.7364, 0.0028)),
+}
+PAPER_FIGURE = {
+    "world": "2a",
+    "centroid_fixpoint": "2b",
+    "fixpoint_fixpoint": "2c",
+    "disc_hook_goal": "2d",
+    "disc_hook_fixpoint": "2e",
+    "goal_hook_fixpoint": "2f",
+}
+PICK_COLUMNS = (6, 7, 8, 9, 10)  # the one-hot pick in the 11-D observation
+SCENARIO_IDS = ("single", "mediated", "mixed")
+REPRESENTATION_IDS = ("rbf", "fsr")
+
+
+@dataclass
+class Config:
+    """Everything that determines the results. Every field is a command-line option."""
+
+    scale: str = "quick"
+    """Preset the other defaults come from: 'smoke' (CI), 'quick' (minutes) or 'paper'."""
+    seed: int = 2017
+    """Root of every random number: each unit's seed is spawned from SeedSequence(seed)."""
+    out: str = "results/quick"
+    """Directory of the finished units, the assembled netCDF files, table1.md and figures."""
+    frames: tuple[str, ...] = (
+        "world",
+        "centroid_fixpoint",
+        "fixpoint_fixpoint",
+        "disc_hook_goal",
+        "disc_hook_fixpoint",
+        "goal_hook_fixpoint",
+    )
+    """Action sets compared (names of domains.mediated.FRAMES)."""
+    scenarios: tuple[str, ...] = ("single", "mediated", "mixed")
+    """Learning scenarios summed into R_global."""
+    representations: tuple[str, ...] = ("rbf", "fsr")
+    """Function approximators summed into R_global: Gaussian RBF and fixed sparse (FSR)."""
+    action_noise: float = 0.1
+    """Probability that the environment executes a uniformly random action instead."""
+    max_steps: int = 100
+    """Episode length limit (truncation)."""
+
+    # --- control (the paper's Sect. 4, first paragraph) ---
+    mi_runs: int = 5
+    """Independent random walks per frame; M is reported as mean +- SEM over them."""
+    mi_transitions: int = 50_000
+    """(s, a, s') tuples per random walk (paper: 200,000)."""
+    mi_cells: int = 2_500
+    """Voronoi cells of the perception space (paper: 10,000)."""
+    mi_scenario: str = "mixed"
+    """Scenario the random walk resets into."""
+    tessellation: str = "per_run"
+    """'per_run': each walk fits its own cells; 'shared': one tessellation per run index,
+    fit on the pooled walks of all frames (so all frames are measured on the same states)."""
+    estimates: tuple[str, ...] = (
+        "plugin",
+        "miller_madow",
+        "plugin+panzeri_treves",
+        "plugin+shuffle",
+    )
+    """M estimates, 'estimator[+correction]'; the first one is the paper's and ranks Table 1."""
+
+    # --- learning (the paper's Sect. 4, second part) ---
+    learn_runs: int = 3
+    """Independent learning runs per frame x scenario x representation (paper: 20)."""
+    learn_steps: int = 100_000
+    """Learning steps per run (paper: 500,000)."""
+    n_checkpoints: int = 10
+    """Greedy evaluations after step 0 (paper: 25); R_global sums these, not step 0."""
+    eval_episodes: int = 20
+    """Greedy episodes per evaluation (paper: 100)."""
+    lam: float = 0.9
+    """Eligibility-trace decay lambda (same for every frame)."""
+    gamma: float = 0.95
+    """Discount factor."""
+    epsilon: float = 0.1
+    """Exploration rate of the epsilon-greedy learner."""
+    step_size: str = "boyan"
+    """'boyan' (RLPy's decaying schedule, a0 and boyan_n0 below) or a constant float as text."""
+    a0: float = 0.1
+    """Initial step size of the boyan schedule (divided by the number of active features)."""
+    boyan_n0: float = 1000.0
+    """N0 of the boyan schedule."""
+    traces: str = "capped"
+    """Eligibility traces: RLPy's capped accumulating ('capped'), 'replacing', 'accumulating'."""
+    rbf_centers: int = 200
+    """Gaussian RBF centres, drawn uniformly in the observation box (plus pick indicators)."""
+    rbf_resolution: tuple[float, float] = (2.0, 8.0)
+    """(r_min, r_max): RBF widths uniform in [w/r_max, w/r_min], w the box width per dim."""
+    fsr_bins: int = 20
+    """Bins per distance of the fixed sparse representation (the pick: one per value)."""
+
+    # --- execution (never part of a unit's key: it does not change results) ---
+    jobs: int = 0
+    """Local worker processes; 0 means all cores, 1 runs serially in this process."""
+    dask: str = ""
+    """Address of a Dask scheduler to run the units on (e.g. tcp://host:8786)."""
+    dask_local: int = 0
+    """Start a local Dask cluster with this many worker processes instead of a process pool."""
+    progress: bool = True
+    """Show a progress bar over units."""
+
+    EXECUTION_FIELDS = ("scale", "out", "jobs", "dask", "dask_local", "progress")
+
+
+PRESETS = {
+    "smoke": dict(
+        out="results/smoke",
+        mi_runs=2,
+        mi_transitions=3_000,
+        mi_cells=100,
+        learn_runs=2,
+        learn_steps=1_000,
+        n_checkpoints=2,
+        eval_episodes=2,
+        rbf_centers=20,
+    ),
+    "quick": dict(),  # the dataclass defaults
+    "paper": dict(
+        out="results/paper",
+        mi_runs=20,
+        mi_transitions=200_000,
+        mi_cells=10_000,
+        learn_runs=20,
+        learn_steps=500_000,
+        n_checkpoints=25,
+        eval_episodes=100,
+    ),
+}
+
+
+def make_config(scale: str = "quick", **overrides) -> Config:
+    """The preset ``scale`` with ``overrides`` applied (unknown names raise TypeError)."""
+    if scale not in PRESETS:
+        raise ValueError(f"The 'scale' must be one of {tuple(PRESETS)}. Got {scale!r} instead.")
+    return Config(scale=scale, **{**PRESETS[scale], **overrides})
+
+
+def science(cfg: Config) -> dict:
+    """The fields that determine results (execution fields dropped), as JSON-able values."""
+    d = dataclasses.asdict(cfg)
+    for k in Config.EXECUTION_FIELDS:
+        d.pop(k)
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# Units of work. Each depends only on its parameters and its spawned seed, never on order,
+# worker or executor.
+# --------------------------------------------------------------------------------------------
+MI, LEARN = 0, 1  # first element of every unit's spawn key
+
+
+def unit_seed(seed: int, *key: int) -> np.random.SeedSequence:
+    """The SeedSequence reached by spawning along ``key`` from SeedSequence(seed).
+
+    ``SeedSequence(seed).spawn(n)[i]`` is ``SeedSequence(seed, spawn_key=(i,))``; nesting
+    spawns appends to the key. Building it from the key makes a unit's seed independent of how
+    many other units exist, so adding runs or frames never changes a finished unit. The frame is
+    deliberately not in the key: run r of every frame starts from the same random numbers
+    (common random numbers), which sharpens the comparison between frames.
+    """
+    return np.random.SeedSequence(seed, spawn_key=tuple(int(k) for k in key))
+
+
+def make_env(cfg: dict, frame: str, scenario: str):
+    from domains.mediated import MediatedInteractionEnv
+
+    return MediatedInteractionEnv(
+        frame=frame, scenario=scenario, action_noise=cfg["action_noise"],
+        max_steps=cfg["max_steps"],
+    )  # fmt: skip
+
+
+def _parse_estimate(name: str) -> tuple[str, str | None]:
+    est, _, corr = name.partition("+")
+    return est, (corr or None)
+
+
+def walk_unit(cfg: dict, frame: str, run: int) -> dict:
+    """One random walk of ``frame``: the raw (s, a, s') samples, as arrays."""
+    env = make_env(cfg, frame, cfg["mi_scenario"])
+    walk_seed = unit_seed(cfg["seed"], MI, run, 0)
+    tr = ic.random_walk(env, cfg["mi_transitions"], rng=walk_seed, progress=False)
+    return dict(obs=tr.observations, act=tr.actions, nxt=tr.next_observations)
+
+
+def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
+    """Tessellate and estimate M for each walk (one per frame, or a single one)."""
+    cells_seed, est_seed = unit_seed(cfg["seed"], MI, run, 1).spawn(2)
+    n_cells = cfg["mi_cells"]
+
+    def fit(X):
+        return ic.VoronoiDiscretizer(n_cells, categorical=list(PICK_COLUMNS), rng=cells_seed).fit(X)
+
+    shared = None
+    if cfg["tessellation"] == "shared":
+        shared = fit(np.vstack([w["obs"] for w in walks]))
+    results = []
+    for w in walks:
+        disc = shared or fit(w["obs"])
+        s, s_next = disc.transform(w["obs"]), disc.transform(w["nxt"])
+        row = {"empty_cell_fraction": float(1.0 - np.unique(s).size / n_cells)}
+        for k, name in enumerate(cfg["estimates"]):
+            est, corr = _parse_estimate(name)
+            ci = ic.control_information(
+                s, w["act"], s_next, estimator=est, correction=corr, n_states=n_cells,
+                n_actions=17, rng=est_seed.spawn(len(cfg["estimates"]))[k],
+            )  # fmt: skip
+            row[name] = ci.expected
+            row["mean_samples_per_state"] = ci.mean_samples_per_state
+            row["mean_samples_per_state_action"] = ci.mean_samples_per_state_action
+            row["n_states_visited"] = ci.n_states_visited
+        results.append(row)
+    return results
+
+
+def mi_unit(cfg: dict, frame: str, run: int) -> xr.Dataset:
+    """M of one frame from one random walk (per-run tessellation)."""
+    t0 = time.perf_counter()
+    (row,) = control_from_walk(cfg, [walk_unit(cfg, frame, run)], run)
+    return _mi_dataset(cfg, [frame], run, [row], time.perf_counter() - t0)
+
+
+def mi_shared_unit(cfg: dict, run: int) -> xr.Dataset:
+    """M of every frame from run ``run``'s walks, on one tessellation fit to all of them."""
+    t0 = time.perf_counter()
+    walks = [walk_unit(cfg, f, run) for f in cfg["frames"]]
+    rows = control_from_walk(cfg, walks, run)
+    return _mi_dataset(cfg, cfg["frames"], run, rows, time.perf_counter() - t0)
+
+
+def _mi_dataset(cfg, frames, run, rows, seconds) -> xr.Dataset:
+    est = list(cfg["estimates"])
+    M = np.array([[r[e] for e in est] for r in rows])
+    ds = xr.Dataset(
+        {
+            "expected_mutual_information": (("frame", "estimate"), M, {
+                "units": "nats", "long_name": "expected mutual information M(S', A)"}),
+            "mean_samples_per_state": ("frame", [r["mean_samples_per_state"] for r in rows],
+                                       {"units": "1", "long_name": "samples per visited state"}),
+            "mean_samples_per_state_action": (
+                "frame", [r["mean_samples_per_state_action"] for r in rows],
+                {"units": "1", "long_name": "samples per visited (state, action) pair"}),
+            "n_states_visited": ("frame", np.array([r["n_states_visited"] for r in rows],
+                                                   dtype=np.int64),
+                                 {"units": "1", "long_name": "visited cells"}),
+            "empty_cell_fraction": ("frame", [r["empty_cell_fraction"] for r in rows],
+                                    {"units": "1", "long_name": "fraction of cells never visited"}),
+            "seconds": ((), seconds / len(frames), {"units": "s", "long_name": "wall time"}),
+        },
+        coords={"frame": list(frames), "estimate": est},
+    )  # fmt: skip
+    return ds.expand_dims(run=[run])
+
+
+def learning_unit(cfg: dict, frame: str, scenario: str, representation: str, run: int):
+    """One learning run: Q(lambda) on ``frame`` x ``scenario`` x ``representation``."""
+    t0 = time.perf_counter()
+    # Fixed indices (not positions in cfg lists), so a unit's seed never depends on the grid.
+    s_i, r_i = SCENARIO_IDS.index(scenario), REPRESENTATION_IDS.index(representation)
+    rep_seed, agent_seed, env_seed = unit_seed(cfg["seed"], LEARN, s_i, r_i, run).spawn(3)
+    env = make_env(cfg, frame, scenario)
+    low, high = env.observation_space.low, env.observation_space.high
+    if representation == "rbf":
+        rep = RBF(low, high, n_centers=cfg["rbf_centers"], resolution=tuple(cfg["rbf_resolution"]),
+                  categorical=list(PICK_COLUMNS), rng=rep_seed)  # fmt: skip
+    elif representation == "fsr":
+        rep = FixedSparse(low, high, bins=cfg["fsr_bins"], categorical=list(PICK_COLUMNS))
+    else:
+        raise ValueError(f"Unknown representation {representation!r}; expected 'rbf' or 'fsr'.")
+    step_size = cfg["step_size"] if cfg["step_size"] in ("boyan", "dabney") else float(
+        cfg["step_size"])  # fmt: skip
+    agent = QLambda(
+        rep, env.action_space.n, lam=cfg["lam"], gamma=cfg["gamma"], epsilon=cfg["epsilon"],
+        step_size=step_size, traces=cfg["traces"], a0=cfg["a0"], boyan_n0=cfg["boyan_n0"],
+        rng=agent_seed,
+    )  # fmt: skip
+    ds = run_learning(
+        lambda: make_env(cfg, frame, scenario), agent, total_steps=cfg["learn_steps"],
+        n_checkpoints=cfg["n_checkpoints"], eval_episodes=cfg["eval_episodes"], rng=env_seed,
+        progress=False,
+    )  # fmt: skip
+    ds = ds[["mean_return", "success_rate", "mean_episode_length"]]
+    ds["seconds"] = ((), time.perf_counter() - t0, {"units": "s", "long_name": "wall time"})
+    ds.attrs = {}
+    return ds.expand_dims(frame=[frame], scenario=[scenario], representation=[representation],
+                          run=[run])  # fmt: skip
+
+
+def build_units(cfg: Config) -> list[tuple[str, dict, callable, tuple]]:
+    """The grid: (kind, key, function, args) for every unit, MI first (they are cheap)."""
+    sci = science(cfg)
+    mi_keys = ("seed", "action_noise", "max_steps", "mi_transitions", "mi_cells", "mi_scenario",
+               "tessellation", "estimates")  # fmt: skip
+    learn_keys = ("seed", "action_noise", "max_steps", "learn_steps", "n_checkpoints", "eval_episodes", "lam", "gamma", "epsilon",
+                  "step_size", "a0", "boyan_n0", "traces", "rbf_centers", "rbf_resolution",
+                  "fsr_bins")  # fmt: skip
+    mi_base = {k: sci[k] for k in mi_keys}
+    learn_base = {k: sci[k] for k in learn_keys}
+    units = []
+    for run in range(cfg.mi_runs):
+        if cfg.tessellation == "shared":
+            key = {"kind": "mi_shared", "frames": sci["frames"], "run": run, **mi_base}
+            units.append(("mi", key, mi_shared_unit, (sci, run)))
+        else:
+            for frame in cfg.frames:
+                key = {"kind": "mi", "frame": frame, "run": run, **mi_base}
+                units.append(("mi", key, mi_unit, (sci, frame, run)))
+    for run in range(cfg.learn_runs):
+        for frame in cfg.frames:
+            for scenario in cfg.scenarios:
+                for rep in cfg.representations:
+                    key = {"kind": "learn", "frame": frame, "scenario": scenario,
+                           "representation": rep, "run": run, **learn_base}  # fmt: skip
+                    units.append(("learn", key, learning_unit, (sci, frame, scenario, rep, run)))
+    return units
+
+
+# --------------------------------------------------------------------------------------------
+# Assembling, summarising, reporting
+# --------------------------------------------------------------------------------------------
+def assemble(cfg: Config, done: dict) -> tuple[xr.Dataset, xr.Dataset]:
+    """Combine finished unit datasets into the MI and learning datasets of the whole grid."""
+    mi_parts = [ds for (kind, _), ds in done.items() if kind == "mi"]
+    learn_parts = [ds for (kind, _), ds in done.items() if kind == "learn"]
+    mi = xr.combine_by_coords(mi_parts, combine_attrs="drop").sortby("run")
+    mi = mi.reindex(frame=list(cfg.frames), estimate=list(cfg.estimates))
+    learn = xr.combine_by_coords(learn_parts, combine_attrs="drop").sortby("run")
+    learn = learn.reindex(frame=list(cfg.frames), scenario=list(cfg.scenarios),
+                          representation=list(cfg.representations))  # fmt: skip
+    attrs = {"config": json.dumps(science(cfg), sort_keys=True),
+             "reference": "Fleer & Ritter, ICANN 2017, doi:10.1007/978-3-319-68600-4_9",
+             "infocontrol_version": ic.__version__}  # fmt: skip
+    mi.attrs, learn.attrs = dict(attrs), dict(attrs)
+    return mi, learn
+
+
+def r_global(learn: xr.Dataset) -> xr.DataArray:
+    """R_global of each frame and run: <R> summed over scenarios, representations and the
+    checkpoints after step 0 (at most 10 x n_scenarios x n_representations x n_checkpoints)."""
+    after_start = learn["mean_return"].isel(checkpoint=slice(1, None))
+    return after_start.sum(("scenario", "representation", "checkpoint"))
+
+
+def _sem(da, dim="run"):
+    n = da.sizes[dim]
+    return da.std(dim, ddof=1) / np.sqrt(n) if n > 1 else da.mean(dim) * np.nan
+
+
+def _ranks(values):
+    """Rank 1 = largest."""
+    order = np.argsort(-np.asarray(values), kind="stable")
+    ranks = np.empty(len(values), dtype=np.int64)
+    ranks[order] = np.arange(1, len(values) + 1)
+    return ranks
+
+
+def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=2000) -> xr.Dataset:
+    """Table 1 as a Dataset over ``frame``: R_global and M (per estimate) mean, SEM and rank,
+    and the rank correlations of each M estimate with R_global."""
+    R = r_global(learn)
+    M = mi["expected_mutual_information"]
+    ds = xr.Dataset(
+        {
+            "r_global": R.mean("run").assign_attrs(long_name="R_global (mean over runs)"),
+            "r_global_sem": _sem(R).assign_attrs(long_name="R_global SEM"),
+            "mutual_information": M.mean("run").assign_attrs(units="nats",
+                                                             long_name="M (mean over runs)"),
+            "mutual_information_sem": _sem(M).assign_attrs(units="nats", long_name="M SEM"),
+            "samples_per_state": mi["mean_samples_per_state"].mean("run"),
+            "samples_per_state_action": mi["mean_samples_per_state_action"].mean("run"),
+            "empty_cell_fraction": mi["empty_cell_fraction"].mean("run"),
+        }
+    )
+    ds["r_global_rank"] = ("frame", _ranks(ds["r_global"].values))
+    ds["mutual_information_rank"] = (
+        ("frame", "estimate"),
+        np.stack([_ranks(ds["mutual_information"].sel(estimate=e).values)
+                  for e in ds.estimate.values], axis=1),
+    )  # fmt: skip
+    rho, tau, rho_lo, rho_hi, tau_lo, tau_hi, p = ([] for _ in range(7))
+    seeds = unit_seed(cfg.seed, 2).spawn(len(ds.estimate))
+    for k, e in enumerate(ds.estimate.values):
+        rc = ic.rank_correlation(ds["mutual_information"].sel(estimate=e).values,
+                                 ds["r_global"].values, n_bootstrap=n_bootstrap, rng=seeds[k])
+        rho.append(rc.spearman)
+        tau.append(rc.kendall)
+        rho_lo.append(rc.spearman_ci[0])
+        rho_hi.append(rc.spearman_ci[1])
+        tau_lo.append(rc.kendall_ci[0])
+        tau_hi.append(rc.kendall_ci[1])
+        p.append(rc.p_value)
+    for name, vals in [("spearman", rho), ("kendall", tau), ("spearman_ci_low", rho_lo),
+                       ("spearman_ci_high", rho_hi), ("kendall_ci_low", tau_lo),
+                       ("kendall_ci_high", tau_hi), ("p_value", p)]:  # fmt: skip
+        ds[name] = ("estimate", np.asarray(vals, dtype=float))
+    ds.attrs = dict(mi.attrs)
+    return ds
+
+
+def _paper_ranks():
+    frames = list(PAPER_TABLE1)
+    return (dict(zip(frames, _ranks([PAPER_TABLE1[f][0][0] for f in frames]), strict=True)),
+            dict(zip(frames, _ranks([PAPER_TABLE1[f][1][0] for f in frames]), strict=True)))
+
+
+def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
+    """Our Table 1 next to the paper's, ordered by our R_global, and the rank correlations."""
+    est = [str(e) for e in summary.estimate.values]
+    paper_r_rank, paper_m_rank = _paper_ranks()
+    order = np.argsort(-summary["r_global"].values, kind="stable")
+    cfg = json.loads(summary.attrs["config"])
+    head = ["frame", "R_global (ours)", "rank", "R_global (paper)", "rank",
+            f"M {est[0]} (ours) [nats]", "rank", "M (paper) [nats]", "rank"]  # fmt: skip
+    lines = []
+    if command:
+        lines += [f"Produced by `{command}`.", ""]
+    lines += [
+        f"Scale: {cfg['mi_runs']} MI runs x {cfg['mi_transitions']:,} random-walk tuples, "
+        f"{cfg['mi_cells']:,} Voronoi cells ({cfg['tessellation']} tessellation); "
+        f"{cfg['learn_runs']} learning runs x {cfg['learn_steps']:,} steps, "
+        f"{cfg['n_checkpoints']} checkpoints x {cfg['eval_episodes']} greedy episodes, "
+        f"{len(cfg['scenarios'])} scenarios x {len(cfg['representations'])} representations. "
+        f"R_global is at most {10 * len(cfg['scenarios']) * len(cfg['representations']) * cfg['n_checkpoints']}"
+        f" here (paper: 1500). Errors are standard errors of the mean over runs.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for i in order:
+        f = str(summary.frame.values[i])
+        (pr, pr_e), (pm, pm_e) = PAPER_TABLE1.get(f, ((np.nan, np.nan), (np.nan, np.nan)))
+        lines.append(
+            f"| {f} ({PAPER_FIGURE.get(f, '-')}) "
+            f"| {summary.r_global.values[i]:.2f} ± {summary.r_global_sem.values[i]:.2f} "
+            f"| {summary.r_global_rank.values[i]} | {pr:.2f} ± {pr_e:.2f} | {paper_r_rank.get(f, '-')} "
+            f"| {summary.mutual_information.values[i, 0]:.4f} ± "
+            f"{summary.mutual_information_sem.values[i, 0]:.4f} "
+            f"| {summary.mutual_information_rank.values[i, 0]} | {pm:.4f} ± {pm_e:.4f} "
+            f"| {paper_m_rank.get(f, '-')} |"
+        )
+    lines += ["", "### M with every estimator, and how well each estimate was sampled", ""]
+    head = ["frame"] + [f"M {e}" for e in est] + ["samples / state", "samples / (state, action)",
+                                                   "empty cells"]  # fmt: skip
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for i in order:
+        cells = [f"{summary.mutual_information.values[i, k]:.4f} ± "
+                 f"{summary.mutual_information_sem.values[i, k]:.4f} "
+                 f"(#{summary.mutual_information_rank.values[i, k]})" for k in range(len(est))]
+        lines.append(
+            f"| {summary.frame.values[i]} | " + " | ".join(cells)
+            + f" | {summary.samples_per_state.values[i]:.1f}"
+            f" | {summary.samples_per_state_action.values[i]:.2f}"
+            f" | {100 * summary.empty_cell_fraction.values[i]:.1f}% |"
+        )  # fmt: skip
+    lines += ["", "### Rank correlation between M and R_global (6 frames)", "",
+              "| M estimate | Spearman rho [95% CI] | Kendall tau [95% CI] | exact p (rho) |",
+              "|---|---|---|---|"]  # fmt: skip
+    for k, e in enumerate(est):
+        lines.append(
+            f"| {e} | {summary.spearman.values[k]:.3f} [{summary.spearman_ci_low.values[k]:.2f}, "
+            f"{summary.spearman_ci_high.values[k]:.2f}] | {summary.kendall.values[k]:.3f} "
+            f"[{summary.kendall_ci_low.values[k]:.2f}, {summary.kendall_ci_high.values[k]:.2f}] "
+            f"| {summary.p_value.values[k]:.3f} |"
+        )
+    paper = ic.rank_correlation([PAPER_TABLE1[f][1][0] for f in PAPER_TABLE1],
+                                [PAPER_TABLE1[f][0][0] for f in PAPER_TABLE1], n_bootstrap=0)
+    lines.append(f"| paper (plug-in) | {paper.spearman:.3f} | {paper.kendall:.3f} | "
+                 f"{paper.p_value:.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Dataset) -> list:
+    """Fig. 3 (learning curves per scenario x representation) and M against R_global."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from infocontrol.plotting import plot_control_vs_learning, plot_learning_curves
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    scen, reps = list(learn.scenario.values), list(learn.representation.values)
+    fig, axes = plt.subplots(len(reps), len(scen), figsize=(4.2 * len(scen), 3.4 * len(reps)),
+                             squeeze=False, sharey=True)  # fmt: skip
+    for i, rep in enumerate(reps):
+        for j, sc in enumerate(scen):
+            sub = learn.sel(scenario=sc, representation=rep)
+            ax = plot_learning_curves(sub, by="frame", ax=axes[i, j])
+            ax.set_title(f"{sc}, {rep.upper()}")
+            ax.set_ylabel("<R>")
+            if (i, j) != (0, 0):
+                ax.get_legend().remove()
+    fig.tight_layout()
+    paths.append(out / "learning_curves.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+
+    est = list(summary.estimate.values)
+    fig, axes = plt.subplots(1, len(est), figsize=(4.2 * len(est), 3.6), squeeze=False)
+    for k, e in enumerate(est):
+        s = summary.sel(estimate=e)
+        ax = plot_control_vs_learning(
+            np.c_[s.mutual_information, s.mutual_information_sem],
+            np.c_[s.r_global, s.r_global_sem], labels=[str(f) for f in s.frame.values],
+            ax=axes[0, k],
+        )  # fmt: skip
+        ax.set_title(f"{e}: rho = {float(s.spearman):.2f}, tau = {float(s.kendall):.2f}")
+        ax.set_ylabel("R_global")
+    fig.tight_layout()
+    paths.append(out / "mi_vs_rglobal.png")
+    fig.savefig(paths[-1], dpi=110)
+    plt.close(fig)
+    return paths
