@@ -170,7 +170,7 @@ class _Joint:
         marginal = np.bincount(x, minlength=nx)
         self.marginal = np.ascontiguousarray(marginal[marginal > 0])
         self.alphabet = self.marginal.size
-        if nx * ny <= max(_DENSE_CELLS_PER_SAMPLE * x.size, _DENSE_MIN_CELLS):
+        if _dense_size(nx, ny, x.size):
             table = np.bincount(y * nx + x, minlength=nx * ny).reshape(ny, nx)
             self.rows, self.offsets = _ck.dense_rows_to_csr(table)
         else:
@@ -194,7 +194,17 @@ class _Joint:
         return float((np.sum(r_rows[used] - 1.0) - (r_all - 1.0)) / (2.0 * self.n))
 
 
+def _dense_size(nx: int, ny: int, n: int) -> bool:
+    return nx * ny <= max(_DENSE_CELLS_PER_SAMPLE * n, _DENSE_MIN_CELLS)
+
+
 def _plain_mi(x, y, code, K) -> float:
+    if code == 0:
+        xc, nx = _compact(x)
+        yc, ny = _compact(y)
+        if _dense_size(nx, ny, x.size):
+            table = np.bincount(yc * nx + xc, minlength=nx * ny)
+            return float(_ek.plugin_mi_from_table(table, ny, nx))
     joint = _Joint(x, y)
     return joint.marginal_entropy(code, K) - joint.conditional(code, K)
 
@@ -317,7 +327,9 @@ def mutual_information(
     x = check_labels(x, "x")
     y = check_labels(y, "y")
     check_same_length(x=x, y=y)
-    K = float(_alphabet(x, alphabet_size))
+    # The plug-in needs no alphabet; skip counting it.
+    needs_alphabet = code or alphabet_size is not None or correction == "panzeri_treves"
+    K = float(_alphabet(x, alphabet_size)) if needs_alphabet else 1.0
     if correction == "panzeri_treves" and estimator != "plugin":
         raise ValueError(
             "correction='panzeri_treves' corrects the plug-in bias and needs estimator='plugin'; "
@@ -328,10 +340,9 @@ def mutual_information(
     if correction == "extrapolation":
         n_partitions = check_int(n_partitions, "n_partitions", low=1)
 
-    joint = _Joint(x, y)
-    value = joint.marginal_entropy(code, K) - joint.conditional(code, K)
+    value = _plain_mi(x, y, code, K)
     if correction == "panzeri_treves":
-        value -= joint.panzeri_treves_bias(K)
+        value -= _Joint(x, y).panzeri_treves_bias(K)
     elif correction == "shuffle":
         gen = np.random.default_rng(rng)
         null = 0.0

@@ -423,3 +423,43 @@ def grouped_bayes_count(counts, offsets, L):
         if offsets[g + 1] > offsets[g]:
             out[g] = bayes_count(counts[offsets[g] : offsets[g + 1]], L)
     return out
+
+
+_XLOGX_TABLE = 4096
+
+
+@njit(**JIT)
+def plugin_mi_from_table(joint, n_rows, n_cols):
+    """Plug-in I(row; col) in nats from a flat dense joint count table of shape (rows, cols).
+
+    Uses sum n log n over cells and marginals with a small table of c log c: counts are small
+    integers, so a lookup replaces most logarithms.
+    """
+    table = np.empty(_XLOGX_TABLE)
+    table[0] = 0.0
+    for c in range(1, _XLOGX_TABLE):
+        table[c] = c * math.log(c)
+    row = np.zeros(n_rows, dtype=np.int64)
+    col = np.zeros(n_cols, dtype=np.int64)
+    s_joint = 0.0
+    n = 0
+    for r in range(n_rows):
+        base = r * n_cols
+        for c in range(n_cols):
+            v = joint[base + c]
+            if v > 0:
+                row[r] += v
+                col[c] += v
+                s_joint += table[v] if v < _XLOGX_TABLE else v * math.log(v)
+    s_row = 0.0
+    for r in range(n_rows):
+        v = row[r]
+        n += v
+        s_row += table[v] if v < _XLOGX_TABLE else v * math.log(v)
+    s_col = 0.0
+    for c in range(n_cols):
+        v = col[c]
+        s_col += table[v] if v < _XLOGX_TABLE else v * math.log(v)
+    mi = (s_joint - s_row - s_col) / n + math.log(n)
+    # Rounding can leave -1e-16 where the exact value is 0; the plug-in MI is never negative.
+    return max(mi, 0.0)

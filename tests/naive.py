@@ -1,0 +1,282 @@
+"""Slow, obviously correct references that the kernels are compared against.
+
+Each follows its formula literally: Python loops, dictionaries, scipy.special, and for NSB an
+independent numerical integration over the prior expected entropy xi itself (beta(xi) found by
+root finding), not over log(beta) as the kernel does.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, defaultdict
+
+import numpy as np
+from scipy import integrate, optimize, special
+
+# --- entropy estimators -----------------------------------------------------------------------
+
+
+def _positive(counts):
+    return [int(c) for c in counts if c > 0]
+
+
+def plugin(counts):
+    c = _positive(counts)
+    n = sum(c)
+    return -sum((v / n) * math.log(v / n) for v in c)
+
+
+def miller_madow(counts):
+    c = _positive(counts)
+    return plugin(c) + (len(c) - 1) / (2 * sum(c))
+
+
+def jackknife(counts):
+    """Literal leave-one-out over every one of the N samples."""
+    c = _positive(counts)
+    n = sum(c)
+    if n == 1:
+        return 0.0
+    samples = [i for i, v in enumerate(c) for _ in range(v)]
+    loo = []
+    for j in range(n):
+        rest = Counter(samples[:j] + samples[j + 1 :])
+        loo.append(plugin(list(rest.values())))
+    return n * plugin(c) - (n - 1) / n * sum(loo)
+
+
+def grassberger(counts):
+    c = _positive(counts)
+    n = sum(c)
+
+    def G(m):
+        return special.digamma(m) + 0.5 * (-1) ** m * (
+            special.digamma((m + 1) / 2) - special.digamma(m / 2)
+        )
+
+    return math.log(n) - sum(v * G(v) for v in c) / n
+
+
+def chao_shen(counts):
+    c = _positive(counts)
+    n = sum(c)
+    f1 = sum(1 for v in c if v == 1)
+    if f1 == n:
+        f1 = n - 1
+    C = 1 - f1 / n
+    total = 0.0
+    for v in c:
+        pa = C * v / n
+        total -= pa * math.log(pa) / (1 - (1 - pa) ** n)
+    return total
+
+
+def shrinkage(counts, K):
+    c = np.array(_positive(counts), dtype=float)
+    full = np.concatenate([c, np.zeros(K - c.size)])
+    n = full.sum()
+    p_ml = full / n
+    t = np.full(K, 1.0 / K)
+    if n == 1:
+        lam = 1.0
+    else:
+        den = (n - 1) * np.sum((t - p_ml) ** 2)
+        lam = 1.0 if den == 0 else min(1.0, max(0.0, (1 - np.sum(p_ml**2)) / den))
+    p = lam * t + (1 - lam) * p_ml
+    p = p[p > 0]
+    return float(-np.sum(p * np.log(p)))
+
+
+def _xi(beta, K):
+    return special.digamma(K * beta + 1) - special.digamma(beta + 1)
+
+
+def _beta_of_xi(xi, K):
+    return optimize.brentq(lambda b: _xi(b, K) - xi, 1e-14, 1e14, xtol=1e-300, rtol=1e-15)
+
+
+def nsb(counts, K):
+    """NSB posterior mean of H: integral over xi in (0, ln K), the prior being flat in xi."""
+    c = np.array(_positive(counts), dtype=float)
+    full = np.concatenate([c, np.zeros(K - c.size)])
+    n = full.sum()
+
+    def log_evidence(beta):
+        return (
+            special.gammaln(K * beta)
+            - special.gammaln(n + K * beta)
+            + np.sum(special.gammaln(full + beta) - special.gammaln(beta))
+        )
+
+    def posterior_mean_h(beta):
+        return special.digamma(n + K * beta + 1) - np.sum(
+            (full + beta) / (n + K * beta) * special.digamma(full + beta + 1)
+        )
+
+    top = math.log(K)
+    grid = np.linspace(1e-6 * top, top * (1 - 1e-9), 400)
+    log_ev_grid = np.array([log_evidence(_beta_of_xi(x, K)) for x in grid])
+    peak = log_ev_grid.max()
+    xi_peak = grid[np.argmax(log_ev_grid)]
+
+    def weight(xi):
+        return math.exp(log_evidence(_beta_of_xi(xi, K)) - peak)
+
+    opts = dict(limit=400, epsabs=0, epsrel=1e-11, points=[xi_peak])
+    den = integrate.quad(weight, 0, top, **opts)[0]
+    num = integrate.quad(lambda x: weight(x) * posterior_mean_h(_beta_of_xi(x, K)), 0, top, **opts)[
+        0
+    ]
+    return num / den
+
+
+def bayes_count(counts, L):
+    """Largest integer R in [K_seen, L] whose expected occupancy does not exceed K_seen."""
+    c = _positive(counts)
+    k = len(c)
+    n = sum(c)
+    if k >= L or k <= 1:
+        return float(k)
+
+    def occupied(R):
+        total = sum(1 - (1 - (v + 1) / (n + R)) ** n for v in c)
+        return total + (R - k) * (1 - (1 - 1 / (n + R)) ** n)
+
+    best = k
+    for R in range(k, int(L) + 1):
+        if occupied(R) <= k:
+            best = R
+    return float(best)
+
+
+ESTIMATORS = {
+    "plugin": lambda c, K: plugin(c),
+    "miller_madow": lambda c, K: miller_madow(c),
+    "jackknife": lambda c, K: jackknife(c),
+    "grassberger": lambda c, K: grassberger(c),
+    "chao_shen": lambda c, K: chao_shen(c),
+    "nsb": nsb,
+    "shrinkage": shrinkage,
+}
+
+
+def entropy(counts, estimator, K):
+    c = _positive(counts)
+    if estimator == "nsb" and K <= 1:
+        return 0.0  # one possible outcome: the posterior is a point mass at H = 0
+    return ESTIMATORS[estimator](c, K)
+
+
+# --- paired labels and MDPs -------------------------------------------------------------------
+
+
+def mutual_information(x, y, estimator="plugin"):
+    """H(X) - sum_y p(y) H(X | y) with the alphabet of X = its distinct values."""
+    x = list(map(int, x))
+    y = list(map(int, y))
+    K = len(set(x))
+    h = entropy(list(Counter(x).values()), estimator, K)
+    by_y = defaultdict(list)
+    for xi, yi in zip(x, y, strict=True):
+        by_y[yi].append(xi)
+    n = len(x)
+    hc = sum(len(v) / n * entropy(list(Counter(v).values()), estimator, K) for v in by_y.values())
+    return h - hc
+
+
+def panzeri_treves_mi(x, y):
+    x = list(map(int, x))
+    y = list(map(int, y))
+    L = len(set(x))
+    n = len(x)
+    by_y = defaultdict(list)
+    for xi, yi in zip(x, y, strict=True):
+        by_y[yi].append(xi)
+    r_all = bayes_count(list(Counter(x).values()), L)
+    r_rows = sum(bayes_count(list(Counter(v).values()), L) - 1 for v in by_y.values())
+    return mutual_information(x, y) - (r_rows - (r_all - 1)) / (2 * n)
+
+
+def control_information(states, actions, next_states, estimator="plugin", weights="visits"):
+    """Dictionary loop over states: (expected, {state: M_s}, {state: visits})."""
+    by_state = defaultdict(lambda: ([], []))
+    for s, a, sp in zip(states, actions, next_states, strict=True):
+        by_state[int(s)][0].append(int(sp))
+        by_state[int(s)][1].append(int(a))
+    per = {s: mutual_information(sp, a, estimator) for s, (sp, a) in by_state.items()}
+    visits = {s: len(v[0]) for s, v in by_state.items()}
+    n = sum(visits.values())
+    if weights == "visits":
+        expected = sum(visits[s] / n * m for s, m in per.items())
+    else:
+        expected = sum(per.values()) / len(per)
+    return expected, per, visits
+
+
+def blahut_arimoto(P, tol=1e-13, max_iter=100_000):
+    """Textbook Blahut-Arimoto in numpy, nats."""
+    P = np.asarray(P, dtype=float)
+    p = np.full(P.shape[0], 1.0 / P.shape[0])
+    for _ in range(max_iter):
+        q = p @ P
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = np.where(P > 0, P * np.log(P / q), 0.0).sum(axis=1)
+        lower = math.log(np.sum(p * np.exp(d)))
+        if d.max() - lower < tol:
+            break
+        p = p * np.exp(d) / np.sum(p * np.exp(d))
+    return lower, p
+
+
+def empirical_channel(actions, next_states):
+    """Rows: actions seen (sorted), columns: next states seen (sorted), plug-in p(s'|a)."""
+    acts = sorted(set(map(int, actions)))
+    nxt = sorted(set(map(int, next_states)))
+    P = np.zeros((len(acts), len(nxt)))
+    for a, sp in zip(actions, next_states, strict=True):
+        P[acts.index(int(a)), nxt.index(int(sp))] += 1
+    return P / P.sum(axis=1, keepdims=True)
+
+
+# --- synthetic MDPs with known transition probabilities ---------------------------------------
+
+
+def random_mdp(n_states, n_actions, rng, pool=20, support=(3, 8)):
+    """p(s'|s, a) on 3-8 of a state's ``pool`` neighbours each, Dirichlet(1) probabilities.
+
+    Returns (neighbours[s, j], P[s, a, j]); actions of a state share its neighbours, so their
+    next-state distributions overlap as in a physical system.
+    """
+    P = np.zeros((n_states, n_actions, pool))
+    neighbours = np.empty((n_states, pool), dtype=np.int64)
+    for s in range(n_states):
+        neighbours[s] = rng.choice(n_states, pool, replace=False)
+        for a in range(n_actions):
+            k = rng.integers(support[0], support[1] + 1)
+            idx = rng.choice(pool, k, replace=False)
+            P[s, a, idx] = rng.dirichlet(np.ones(k))
+    return neighbours, P
+
+
+def exact_control_information(P):
+    """Mean over states of the exact M_s under the uniform policy, in nats."""
+
+    def H(p):
+        p = p[p > 0]
+        return -np.sum(p * np.log(p))
+
+    per = [
+        H(P[s].mean(axis=0)) - np.mean([H(P[s, a]) for a in range(P.shape[1])])
+        for s in range(P.shape[0])
+    ]
+    return float(np.mean(per))
+
+
+def sample_mdp(neighbours, P, per_state, rng):
+    """``per_state`` transitions from every state with uniformly random actions."""
+    n_states, n_actions, pool = P.shape
+    s = np.repeat(np.arange(n_states), per_state)
+    a = rng.integers(0, n_actions, s.size)
+    cdf = np.cumsum(P[s, a], axis=1)
+    j = np.minimum((rng.random(s.size)[:, None] > cdf).sum(axis=1), pool - 1)
+    return s, a, neighbours[s, j]

@@ -1,0 +1,236 @@
+"""control_information: against per-state loops, corrections, policy, bootstrap, known truth."""
+
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+from hypothesis import given, settings
+from sklearn.metrics import mutual_info_score
+
+import infocontrol as ic
+from tests import naive
+from tests.strategies import transitions
+
+
+def _loop_over_states(s, a, sp, fn):
+    """The per-state Python loop a user would write, fn(next_states, actions) per state."""
+    out = {}
+    for state in np.unique(s):
+        mask = s == state
+        out[int(state)] = fn(sp[mask], a[mask])
+    return out
+
+
+@given(transitions())
+def test_plugin_equals_loop_over_mutual_info_score(sas):
+    s, a, sp = sas
+    ci = ic.control_information(s, a, sp)
+    per = _loop_over_states(s, a, sp, lambda x, y: mutual_info_score(y, x))
+    visits = np.bincount(s)
+    expected = sum(visits[k] / s.size * v for k, v in per.items())
+    assert ci.expected == pytest.approx(expected, abs=1e-10)
+    for k, v in per.items():
+        assert ci.per_state.mutual_information.values[k] == pytest.approx(v, abs=1e-10)
+
+
+@pytest.mark.parametrize("estimator", ic.ENTROPY_ESTIMATORS)
+@settings(max_examples=15)
+@given(sas=transitions(max_n=120))
+def test_every_estimator_equals_naive_per_state(estimator, sas):
+    s, a, sp = sas
+    ci = ic.control_information(s, a, sp, estimator=estimator)
+    expected, per, _ = naive.control_information(s, a, sp, estimator)
+    assert ci.expected == pytest.approx(expected, rel=1e-8, abs=1e-10)
+    for k, v in per.items():
+        assert ci.per_state.mutual_information.values[k] == pytest.approx(v, rel=1e-8, abs=1e-10)
+
+
+@settings(max_examples=25)
+@given(sas=transitions())
+def test_panzeri_treves_per_state_equals_mutual_information_on_the_state(sas):
+    s, a, sp = sas
+    ci = ic.control_information(s, a, sp, correction="panzeri_treves")
+    per = _loop_over_states(
+        s, a, sp, lambda x, y: ic.mutual_information(x, y, correction="panzeri_treves")
+    )
+    for k, v in per.items():
+        assert ci.per_state.mutual_information.values[k] == pytest.approx(v, abs=1e-10)
+
+
+def test_entropies_and_sampling_fields():
+    rng = np.random.default_rng(5)
+    s = rng.integers(0, 30, 3000)
+    a = rng.integers(0, 4, 3000)
+    sp = (s + a * rng.integers(0, 3, 3000)) % 40
+    ci = ic.control_information(s, a, sp, n_states=50)
+    per = ci.per_state
+    assert per.sizes["state"] == 50
+    assert np.all(per.visits.values[30:] == 0) and np.all(np.isnan(per.entropy.values[30:]))
+    for k in range(30):
+        m = s == k
+        assert per.entropy.values[k] == pytest.approx(naive.plugin(np.bincount(sp[m])), abs=1e-12)
+        assert per.conditional_entropy.values[k] == pytest.approx(
+            ic.conditional_entropy(sp[m], given=a[m]), abs=1e-12
+        )
+        assert per.n_actions_seen.values[k] == len(set(a[m]))
+        assert per.n_next_states_seen.values[k] == len(set(sp[m]))
+    assert ci.n_samples == 3000
+    assert ci.n_states_visited == 30
+    assert ci.mean_samples_per_state == pytest.approx(100.0)
+    assert ci.mean_samples_per_state_action == pytest.approx(
+        3000 / len(set(zip(s, a, strict=True)))
+    )
+    assert math.isnan(ci.stderr) and all(math.isnan(v) for v in ci.ci)
+    assert ci.units == "nats" and per.mutual_information.attrs["units"] == "nats"
+    for var in per.data_vars.values():
+        assert "long_name" in var.attrs and "units" in var.attrs
+    assert all(isinstance(v, str | int | float) for v in per.attrs.values())
+
+
+def test_uniform_state_weights_and_base():
+    rng = np.random.default_rng(6)
+    s = rng.integers(0, 10, 2000)
+    a = rng.integers(0, 3, 2000)
+    sp = (s * a + rng.integers(0, 2, 2000)) % 13
+    ci = ic.control_information(s, a, sp, state_weights="uniform")
+    _, per, _ = naive.control_information(s, a, sp)
+    assert ci.expected == pytest.approx(np.mean(list(per.values())), abs=1e-12)
+    bits = ic.control_information(s, a, sp, base=2)
+    nats = ic.control_information(s, a, sp)
+    assert bits.expected == pytest.approx(nats.expected / math.log(2), rel=1e-12)
+    assert bits.units == "bits"
+
+
+def test_given_policy_equal_to_empirical_frequencies_reproduces_default():
+    rng = np.random.default_rng(7)
+    n_states, n_actions = 12, 4
+    s = rng.integers(0, n_states, 4000)
+    a = rng.integers(0, n_actions, 4000)
+    sp = (3 * s + a * rng.integers(0, 3, 4000)) % n_states
+    counts = np.zeros((n_states, n_actions))
+    np.add.at(counts, (s, a), 1)
+    policy = counts / counts.sum(axis=1, keepdims=True)
+    default = ic.control_information(s, a, sp)
+    given_ = ic.control_information(s, a, sp, policy=policy)
+    np.testing.assert_allclose(
+        given_.per_state.mutual_information, default.per_state.mutual_information, atol=1e-12
+    )
+    np.testing.assert_allclose(given_.per_state.policy_coverage, 1.0)
+
+
+def test_given_policy_mixture_by_hand():
+    # State 0: action 0 -> s'=1 always, action 1 -> s'=2 always; seen 3:1, evaluated at 1:1.
+    s = [0, 0, 0, 0]
+    a = [0, 0, 0, 1]
+    sp = [1, 1, 1, 2]
+    ci = ic.control_information(s, a, sp, policy=[0.5, 0.5])
+    assert ci.expected == pytest.approx(math.log(2), abs=1e-12)
+    # An action never seen is left out and the rest renormalised; coverage records it.
+    ci = ic.control_information(s, a, sp, policy=[0.25, 0.25, 0.5], n_actions=3)
+    assert ci.per_state.policy_coverage.values[0] == pytest.approx(0.5)
+    assert ci.expected == pytest.approx(math.log(2), abs=1e-12)
+
+
+def test_shuffle_correction_near_zero_without_control():
+    rng = np.random.default_rng(8)
+    s = rng.integers(0, 200, 40_000)
+    a = rng.integers(0, 5, 40_000)
+    sp = (s + rng.integers(0, 10, 40_000)) % 200  # the action does not matter
+    plug = ic.control_information(s, a, sp).expected
+    shuf = ic.control_information(s, a, sp, correction="shuffle", rng=0).expected
+    assert plug > 0.05
+    assert abs(shuf) < 0.1 * plug
+
+
+def test_extrapolation_and_shuffle_are_reproducible():
+    rng = np.random.default_rng(9)
+    s = rng.integers(0, 50, 5000)
+    a = rng.integers(0, 4, 5000)
+    sp = (s + a + rng.integers(0, 4, 5000)) % 50
+    for correction in ("shuffle", "extrapolation"):
+        one = ic.control_information(s, a, sp, correction=correction, rng=3)
+        two = ic.control_information(s, a, sp, correction=correction, rng=np.random.SeedSequence(3))
+        assert one.expected == two.expected
+        xr.testing.assert_identical(one.per_state, two.per_state)
+
+
+def test_bootstrap_is_seeded_and_brackets_the_estimate():
+    rng = np.random.default_rng(10)
+    s = rng.integers(0, 40, 8000)
+    a = rng.integers(0, 3, 8000)
+    sp = (s + 2 * a + rng.integers(0, 3, 8000)) % 60
+    one = ic.control_information(s, a, sp, n_bootstrap=40, rng=11)
+    two = ic.control_information(s, a, sp, n_bootstrap=40, rng=11)
+    other = ic.control_information(s, a, sp, n_bootstrap=40, rng=12)
+    assert one.stderr == two.stderr and one.ci == two.ci
+    assert one.stderr != other.stderr
+    assert 0 < one.stderr < 0.1
+    # The plug-in is biased upward, so the bootstrap interval sits around or above it.
+    assert one.ci[0] < one.ci[1]
+    assert one.ci[0] - 3 * one.stderr < one.expected < one.ci[1] + 3 * one.stderr
+    assert one.n_bootstrap == 40
+
+
+def test_dataclass_is_frozen():
+    ci = ic.control_information([0, 0], [0, 1], [0, 1])
+    with pytest.raises(AttributeError):
+        ci.expected = 1.0
+
+
+@pytest.fixture(scope="module")
+def synthetic_mdp():
+    rng = np.random.default_rng(2017)
+    neighbours, P = naive.random_mdp(2000, 17, rng)
+    return neighbours, P, naive.exact_control_information(P)
+
+
+def test_known_truth_mdp_200_samples_per_state(synthetic_mdp):
+    neighbours, P, truth = synthetic_mdp
+    s, a, sp = naive.sample_mdp(neighbours, P, 200, np.random.default_rng(1))
+    plug = ic.control_information(s, a, sp).expected
+    assert abs(plug - truth) / truth > 0.06  # plug-in is far off ...
+    best = ic.control_information(s, a, sp, correction="extrapolation", rng=0).expected
+    assert abs(best - truth) / truth < 0.03  # ... and the recommended correction is not
+    jack = ic.control_information(s, a, sp, estimator="jackknife").expected
+    assert abs(jack - truth) / truth < 0.03
+
+
+# --- validation --------------------------------------------------------------------------------
+
+
+def test_rejects_bad_transitions():
+    with pytest.raises(ValueError, match="same length"):
+        ic.control_information([0, 1], [0, 1], [0])
+    with pytest.raises(ValueError, match="'states' is empty"):
+        ic.control_information([], [], [])
+    with pytest.raises(ValueError, match="'actions' contains negative"):
+        ic.control_information([0, 1], [0, -1], [0, 1])
+    with pytest.raises(ValueError, match="'next_states' contains non-integer"):
+        ic.control_information([0, 1], [0, 1], [0, 0.5])
+    with pytest.raises(ValueError, match="n_states=2"):
+        ic.control_information([0, 5], [0, 1], [0, 1], n_states=2)
+    with pytest.raises(ValueError, match="n_actions=1"):
+        ic.control_information([0, 1], [0, 1], [0, 1], n_actions=1)
+    with pytest.raises(ValueError, match="'estimator' parameter must be one of"):
+        ic.control_information([0], [0], [0], estimator="bogus")
+    with pytest.raises(ValueError, match="'correction' parameter must be None or one of"):
+        ic.control_information([0], [0], [0], correction="bogus")
+    with pytest.raises(ValueError, match="'state_weights' parameter must be one of 'visits'"):
+        ic.control_information([0], [0], [0], state_weights="equal")
+    with pytest.raises(ValueError, match="'n_bootstrap'"):
+        ic.control_information([0], [0], [0], n_bootstrap=-1)
+
+
+def test_rejects_bad_policy():
+    s, a, sp = [0, 0, 1], [0, 1, 0], [1, 0, 1]
+    with pytest.raises(ValueError, match="'policy' must have shape"):
+        ic.control_information(s, a, sp, policy=[1.0])
+    with pytest.raises(ValueError, match="rows of 'policy' must sum to 1"):
+        ic.control_information(s, a, sp, policy=[0.5, 0.6])
+    with pytest.raises(ValueError, match="'policy' contains negative"):
+        ic.control_information(s, a, sp, policy=[1.5, -0.5])
+    with pytest.raises(ValueError, match="'policy' contains NaN"):
+        ic.control_information(s, a, sp, policy=[np.nan, 1.0])
+    with pytest.raises(ValueError, match="estimator='plugin' and correction=None only"):
+        ic.control_information(s, a, sp, policy=[0.5, 0.5], correction="shuffle")

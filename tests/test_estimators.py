@@ -1,0 +1,262 @@
+"""Entropy and MI estimators: peers, formulas (tests/naive.py), bias regimes, validation."""
+
+import numpy as np
+import pytest
+import scipy.stats
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sklearn.metrics import mutual_info_score
+
+import infocontrol as ic
+from infocontrol._kernels import entropy as kernels
+from tests import naive
+from tests.strategies import histograms, paired_labels
+
+# --- peers ------------------------------------------------------------------------------------
+
+
+@given(histograms())
+def test_plugin_equals_scipy(counts):
+    assert ic.entropy(counts) == pytest.approx(scipy.stats.entropy(counts), abs=1e-10)
+    assert ic.entropy(counts, base=2) == pytest.approx(
+        scipy.stats.entropy(counts, base=2), abs=1e-10
+    )
+
+
+@given(paired_labels())
+def test_plugin_mi_equals_sklearn(xy):
+    x, y = xy
+    assert ic.mutual_information(x, y) == pytest.approx(mutual_info_score(x, y), abs=1e-10)
+
+
+@pytest.mark.parametrize("scale", [1, 10**9])
+def test_plugin_mi_equals_sklearn_large(scale):
+    # Both the dense-table path and (with huge, sparse labels) the sorting path.
+    rng = np.random.default_rng(0)
+    x = rng.integers(0, 3000, 20_000) * scale
+    y = (x // scale + rng.integers(0, 40, x.size)) % 97 * scale
+    assert ic.mutual_information(x, y) == pytest.approx(mutual_info_score(x, y), abs=1e-10)
+    xs, ys = x // scale, y // scale
+    assert ic.mutual_information(x, y, estimator="miller_madow") == pytest.approx(
+        naive.mutual_information(xs, ys, "miller_madow"), abs=1e-10
+    )
+
+
+# --- each estimator equals its formula -----------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "estimator", ["plugin", "miller_madow", "grassberger", "chao_shen", "shrinkage"]
+)
+@given(counts=histograms())
+def test_estimator_matches_formula(estimator, counts):
+    K = counts.size
+    expected = naive.entropy(counts, estimator, K)
+    assert ic.entropy(counts, estimator=estimator) == pytest.approx(expected, rel=1e-10, abs=1e-12)
+
+
+@settings(max_examples=30)
+@given(counts=histograms(max_bins=8, max_count=12))
+def test_jackknife_matches_literal_leave_one_out(counts):
+    expected = naive.jackknife(counts)
+    assert ic.entropy(counts, estimator="jackknife") == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_nsb_matches_numerical_integration_over_xi(seed):
+    rng = np.random.default_rng(seed)
+    K = int(rng.integers(2, 60))
+    N = int(rng.integers(1, 300))
+    p = rng.dirichlet(np.full(K, rng.choice([0.05, 0.5, 1.0, 5.0])))
+    counts = np.bincount(rng.choice(K, N, p=p), minlength=K)
+    assert ic.entropy(counts, estimator="nsb") == pytest.approx(naive.nsb(counts, K), rel=1e-8)
+
+
+def test_nsb_known_alphabet_larger_than_histogram():
+    counts = np.array([3, 1, 1, 0, 2])
+    assert ic.entropy(counts, estimator="nsb", alphabet_size=40) == pytest.approx(
+        naive.nsb(counts, 40), rel=1e-8
+    )
+    # A larger assumed alphabet means more unseen mass and a higher estimate.
+    assert ic.entropy(counts, estimator="nsb", alphabet_size=40) > ic.entropy(
+        counts, estimator="nsb"
+    )
+
+
+@given(counts=histograms(max_bins=12, max_count=30), extra=st.integers(0, 30))
+def test_bayes_count_matches_scan(counts, extra):
+    positive = counts[counts > 0]
+    L = float(positive.size + extra)
+    assert kernels.bayes_count(positive, L) == naive.bayes_count(positive, L)
+
+
+@settings(max_examples=30)
+@given(xy=paired_labels(max_n=120))
+def test_panzeri_treves_matches_formula(xy):
+    x, y = xy
+    value = ic.mutual_information(x, y, correction="panzeri_treves")
+    assert value == pytest.approx(naive.panzeri_treves_mi(x, y), abs=1e-10)
+
+
+@pytest.mark.parametrize("estimator", ic.ENTROPY_ESTIMATORS)
+def test_mi_and_conditional_entropy_use_the_estimator_on_each_term(estimator):
+    rng = np.random.default_rng(4)
+    x = rng.integers(0, 9, 150)
+    y = (x + rng.integers(0, 3, 150)) % 5
+    assert ic.mutual_information(x, y, estimator=estimator) == pytest.approx(
+        naive.mutual_information(x, y, estimator), rel=1e-8, abs=1e-10
+    )
+    h_x = naive.entropy(np.bincount(x), estimator, len(set(x)))
+    assert ic.conditional_entropy(x, given=y, estimator=estimator) == pytest.approx(
+        h_x - naive.mutual_information(x, y, estimator), rel=1e-8, abs=1e-10
+    )
+
+
+def test_extrapolation_is_the_quadratic_intercept():
+    # A function with exact form c + a/N + b/N^2 is recovered exactly by the three-point fit.
+    N = 1000.0
+    c, a, b = 0.3, 5.0, 70.0
+
+    def f(n):
+        return c + a / n + b / n**2
+
+    from infocontrol.estimators import _extrapolate
+
+    assert _extrapolate(f(N), f(N / 2), f(N / 4)) == pytest.approx(c, rel=1e-12)
+
+
+# --- bias regimes at K = 10^4 --------------------------------------------------------------------
+
+
+def _bias_removed(estimator, p, N, seeds, alphabet_size=None):
+    truth = -np.sum(p * np.log(p))
+    plug, est = [], []
+    for seed in seeds:
+        counts = np.random.default_rng(seed).multinomial(N, p)
+        plug.append(ic.entropy(counts) - truth)
+        est.append(ic.entropy(counts, estimator=estimator, alphabet_size=alphabet_size) - truth)
+    return 1 - abs(np.mean(est)) / abs(np.mean(plug))
+
+
+K = 10_000
+
+
+@pytest.mark.parametrize("estimator", ["miller_madow", "jackknife", "grassberger"])
+def test_well_sampled_zipf_bias(estimator):
+    p = 1.0 / np.arange(1, K + 1) ** 0.7
+    p /= p.sum()
+    assert _bias_removed(estimator, p, 200_000, range(5)) >= 2 / 3
+
+
+@pytest.mark.parametrize(
+    "estimator, fraction",
+    [("nsb", 0.95), ("chao_shen", 2 / 3), ("grassberger", 2 / 3), ("jackknife", 2 / 3)],
+)
+def test_undersampled_dirichlet_bias(estimator, fraction):
+    p = np.random.default_rng(123).dirichlet(np.ones(K))
+    assert _bias_removed(estimator, p, 5_000, range(3), alphabet_size=K) >= fraction
+
+
+# --- null MI: X with 10^4 values, Y with 30, independent, N = 2*10^5 ---------------------------
+
+
+@pytest.fixture(scope="module")
+def null_pair():
+    rng = np.random.default_rng(2017)
+    return rng.integers(0, 10_000, 200_000), rng.integers(0, 30, 200_000)
+
+
+def test_null_mi_plugin_is_biased(null_pair):
+    x, y = null_pair
+    assert 0.75 < ic.mutual_information(x, y) < 0.83
+
+
+def test_null_mi_shuffle_and_nsb(null_pair):
+    x, y = null_pair
+    assert abs(ic.mutual_information(x, y, correction="shuffle", rng=1, n_shuffles=5)) < 0.05
+    assert abs(ic.mutual_information(x, y, estimator="nsb")) < 0.05
+
+
+def test_null_mi_panzeri_treves_beats_observed_bin_count(null_pair):
+    x, y = null_pair
+    plug = ic.mutual_information(x, y)
+    pt = ic.mutual_information(x, y, correction="panzeri_treves")
+    assert 1 - abs(pt) / plug >= 0.75
+    # Counting only the observed bins (Miller-Madow on each term) removes far less.
+    mm = ic.mutual_information(x, y, estimator="miller_madow")
+    assert 1 - mm / plug < 0.6
+
+
+def test_corrections_are_reproducible_with_a_seed(null_pair):
+    x, y = null_pair
+    x, y = x[:5000], y[:5000]
+    for correction in ("shuffle", "extrapolation"):
+        a = ic.mutual_information(x, y, correction=correction, rng=7)
+        b = ic.mutual_information(x, y, correction=correction, rng=np.random.default_rng(7))
+        assert a == b
+        assert a < ic.mutual_information(x, y)
+
+
+# --- validation --------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "counts, error, match",
+    [
+        ([], ValueError, "'counts' is empty"),
+        ([[1, 2]], ValueError, "'counts' must be a 1-D"),
+        ([1, -1], ValueError, "'counts' contains negative"),
+        ([1.5, 2], ValueError, "'counts' contains non-integer"),
+        ([1.0, np.nan], ValueError, "'counts' contains NaN"),
+        ([0, 0], ValueError, "'counts' sums to zero"),
+        (["a", "b"], TypeError, "'counts' must hold integer counts"),
+    ],
+)
+def test_entropy_rejects_bad_counts(counts, error, match):
+    with pytest.raises(error, match=match):
+        ic.entropy(counts)
+
+
+def test_entropy_rejects_bad_options():
+    with pytest.raises(ValueError, match="'estimator' parameter must be one of 'plugin'"):
+        ic.entropy([1, 2], estimator="ml")
+    with pytest.raises(ValueError, match="'alphabet_size' parameter must be an int in the range"):
+        ic.entropy([1, 2, 3], estimator="nsb", alphabet_size=2)
+    with pytest.raises(TypeError, match="'alphabet_size'"):
+        ic.entropy([1, 2], estimator="nsb", alphabet_size=2.5)
+    with pytest.raises(ValueError, match="'base'"):
+        ic.entropy([1, 2], base=1)
+    with pytest.raises(ValueError, match="'base'"):
+        ic.entropy([1, 2], base=-2)
+
+
+def test_mi_rejects_bad_input():
+    with pytest.raises(ValueError, match="same length"):
+        ic.mutual_information([0, 1], [0, 1, 1])
+    with pytest.raises(ValueError, match="'x' is empty"):
+        ic.mutual_information([], [])
+    with pytest.raises(ValueError, match="'y' contains negative"):
+        ic.mutual_information([0, 1], [0, -1])
+    with pytest.raises(ValueError, match="'x' contains NaN"):
+        ic.mutual_information([0, np.nan], [0, 1])
+    with pytest.raises(ValueError, match="'correction' parameter must be None or one of 'shuffle'"):
+        ic.mutual_information([0, 1], [0, 1], correction="bootstrap")
+    with pytest.raises(ValueError, match="needs estimator='plugin'"):
+        ic.mutual_information([0, 1], [0, 1], estimator="nsb", correction="panzeri_treves")
+    with pytest.raises(ValueError, match="'n_shuffles'"):
+        ic.mutual_information([0, 1], [0, 1], correction="shuffle", n_shuffles=0)
+    with pytest.raises(TypeError, match="'given' must hold integer labels"):
+        ic.conditional_entropy([0, 1], given=["a", "b"])
+
+
+def test_exported_name_tuples():
+    assert ic.ENTROPY_ESTIMATORS == (
+        "plugin",
+        "miller_madow",
+        "jackknife",
+        "grassberger",
+        "chao_shen",
+        "nsb",
+        "shrinkage",
+    )
+    assert ic.MI_CORRECTIONS == ("shuffle", "panzeri_treves", "extrapolation")
