@@ -122,7 +122,7 @@ def empowerment(
     n_states=None,
     n_actions=None,
     base=None,
-    tol=1e-9,
+    tol=1e-7,
     max_iter=10_000,
     rng=None,
     n_bootstrap=0,
@@ -140,8 +140,10 @@ def empowerment(
         Number of state and action labels; default: largest label + 1.
     base : float, optional
         Logarithm base; ``None`` means nats.
-    tol : float, default=1e-9
-        Blahut-Arimoto tolerance per state (nats).
+    tol : float, default=1e-7
+        Blahut-Arimoto tolerance per state (nats): the gap between the upper and lower bounds
+        on each state's capacity. Far below the sampling error of any estimate from data, and
+        plug-in channels with many near-duplicate rows converge slowly below ~1e-9.
     max_iter : int, default=10000
         Blahut-Arimoto iteration cap per state; states that reach it are counted in a warning.
     rng : None, int, numpy.random.SeedSequence or numpy.random.Generator, optional

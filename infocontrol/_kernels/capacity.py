@@ -33,14 +33,23 @@ def blahut_arimoto(P, tol, max_iter):
     Stops when the upper bound max_x D(P[x] || q) and the lower bound ln sum_x p(x) e^D(x) are
     within ``tol`` (Blahut 1972); the returned capacity is the lower bound. A negative iteration
     count means max_iter was reached first.
+
+    The update p <- p exp(mu D) / Z uses an adaptive step mu >= 1 (accelerated Blahut-Arimoto,
+    Matz & Duhamel 2004): a step is kept only if the mutual information it reaches is at least the
+    current lower bound, which the plain step (mu = 1) always achieves; otherwise mu resets to 1.
+    This keeps the bounds valid and typically needs several times fewer iterations.
     """
     n_in, n_out = P.shape
     p_in = np.full(n_in, 1.0 / n_in)
     q = np.empty(n_out)
     d = np.empty(n_in)
+    trial = np.empty(n_in)
+    d_trial = np.empty(n_in)
+    q_trial = np.empty(n_out)
+    _divergences(P, p_in, q, d)
+    mu = 1.0
     lower = 0.0
     for it in range(max_iter):
-        _divergences(P, p_in, q, d)
         top = d.max()
         # Shift by the largest divergence so exp() cannot overflow.
         z = 0.0
@@ -49,8 +58,25 @@ def blahut_arimoto(P, tol, max_iter):
         lower = top + math.log(z)
         if top - lower < tol:
             return lower, p_in, it + 1
+        while True:
+            z_trial = 0.0
+            for x in range(n_in):
+                trial[x] = p_in[x] * math.exp(mu * (d[x] - top))
+                z_trial += trial[x]
+            for x in range(n_in):
+                trial[x] /= z_trial
+            _divergences(P, trial, q_trial, d_trial)
+            mi = 0.0
+            for x in range(n_in):
+                mi += trial[x] * d_trial[x]
+            if mu == 1.0 or mi >= lower:
+                break
+            mu = 1.0
+        if mi >= lower:
+            mu = min(2.0 * mu, 1024.0)
         for x in range(n_in):
-            p_in[x] = p_in[x] * math.exp(d[x] - top) / z
+            p_in[x] = trial[x]
+            d[x] = d_trial[x]
     return lower, p_in, -max_iter
 
 

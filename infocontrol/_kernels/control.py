@@ -11,7 +11,7 @@ import numpy as np
 from numba import njit
 
 from infocontrol._kernels import JIT
-from infocontrol._kernels.entropy import bayes_count, entropy_of
+from infocontrol._kernels.entropy import bayes_count, entropy_of_cached, new_cache
 
 
 @njit(**JIT)
@@ -69,6 +69,7 @@ def per_state_entropies(offsets, actions, next_states, n_next, code, policy, wan
         max_seg = max(max_seg, offsets[s + 1] - offsets[s])
     buf = np.empty(max_seg, dtype=np.int64)
     keys = np.empty(max_seg, dtype=np.int64)
+    cache = new_cache()
     for s in range(n_states):
         lo = offsets[s]
         hi = offsets[s + 1]
@@ -85,7 +86,7 @@ def per_state_entropies(offsets, actions, next_states, n_next, code, policy, wan
         if want_bayes:
             r_state[s] = bayes_count(buf[:k], K)
         if not use_policy:
-            h[s] = entropy_of(buf[:k], code, K)
+            h[s] = entropy_of_cached(buf[:k], code, K, cache)
         # Walk the (action, next state) runs; an action block closes when the action changes.
         cond = 0.0
         mass = 0.0
@@ -106,7 +107,7 @@ def per_state_entropies(offsets, actions, next_states, n_next, code, policy, wan
             n_a = j - i
             acts += 1
             pairs += m
-            h_a = entropy_of(buf[:m], code, K)
+            h_a = entropy_of_cached(buf[:m], code, K, cache)
             if want_bayes:
                 r_pairs[s] += bayes_count(buf[:m], K) - 1.0
             if use_policy:

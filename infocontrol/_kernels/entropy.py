@@ -8,7 +8,8 @@ Estimator codes are the positions in ``infocontrol.estimators.ENTROPY_ESTIMATORS
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.typed import Dict
 
 from infocontrol._kernels import JIT
 
@@ -463,3 +464,45 @@ def plugin_mi_from_table(joint, n_rows, n_cols):
     mi = (s_joint - s_row - s_col) / n + math.log(n)
     # Rounding can leave -1e-16 where the exact value is 0; the plug-in MI is never negative.
     return max(mi, 0.0)
+
+
+@njit(**JIT)
+def new_cache():
+    """Memo of NSB values of small histograms, keyed by small_histogram_key."""
+    return Dict.empty(key_type=types.int64, value_type=types.float64)
+
+
+@njit(**JIT)
+def small_histogram_key(c, K):
+    """An int64 naming (sorted counts, K) when N <= 20 and K < 2^22, else -1.
+
+    Counts in ascending order are written as unary codes (c ones, then a zero): at most 2N = 40
+    bits, below K in the top bits. Many (state, action) histograms share a key.
+    """
+    n = 0
+    for i in range(c.size):
+        n += c[i]
+    if n > 20 or K >= 4194304.0:
+        return -1
+    srt = np.sort(c)
+    code = 0
+    for i in range(srt.size):
+        for _ in range(srt[i]):
+            code = (code << 1) | 1
+        code <<= 1
+    return (int(K) << 41) | code
+
+
+@njit(**JIT)
+def entropy_of_cached(c, code, K, cache):
+    """entropy_of, with NSB values of small histograms memoised in ``cache``."""
+    if code != NSB:
+        return entropy_of(c, code, K)
+    key = small_histogram_key(c, K)
+    if key < 0:
+        return nsb(c, K)
+    if key in cache:
+        return cache[key]
+    value = nsb(c, K)
+    cache[key] = value
+    return value
