@@ -76,9 +76,9 @@ class MediatedInteractionEnv(gymnasium.Env):
     placement_clearance : float, default 0.02
         Minimum gap [m] between disc and hook at the start of an episode.
     dt, n_push, n_settle, linear_damping, push_distance, wall_half_size, disc_radius, hook_long, \
-hook_short, hook_thickness, density, collision_slop, solver_iterations
+hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterations
         The physics; see :class:`~domains.mediated.physics.PhysicsConfig` (defaults 0.05 s, 5, 5,
-        30 /s, 0.2 m, 4.0 m, 0.15 m, 1.5 m, 0.5 m, 0.1 m, 10 kg/m^2, 0.005 m, 10).
+        30 /s, 0.2 m, 4.0 m, 0.15 m, 1.5 m, 0.5 m, 0.1 m, 10 kg/m^2, None = the disc's, 0.005 m, 10).
     fast_physics : bool, default True
         Call Chipmunk through pymunk's cffi handle (bit-identical to the public API, faster).
     render_mode : {None, "rgb_array"}
@@ -151,6 +151,7 @@ hook_short, hook_thickness, density, collision_slop, solver_iterations
         hook_short: float = 0.5,
         hook_thickness: float = 0.1,
         density: float = 10.0,
+        hook_density: float | None = None,
         collision_slop: float = 0.005,
         solver_iterations: int = 10,
         fast_physics: bool = True,
@@ -210,6 +211,7 @@ hook_short, hook_thickness, density, collision_slop, solver_iterations
             hook_short=hook_short,
             hook_thickness=hook_thickness,
             density=density,
+            hook_density=hook_density,
             collision_slop=collision_slop,
             iterations=solver_iterations,
         )

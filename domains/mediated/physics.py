@@ -80,8 +80,12 @@ class PhysicsConfig:
         The mediator: an L of a long arm (outer length ``hook_long``) and a short arm (outer length
         ``hook_short``) of width ``hook_thickness`` [m], one rigid body.
     density : float
-        Areal density of both objects [kg/m^2] (one material: the hook, 2.7 times the disc's
-        area, is 2.7 times heavier). Only mass ratios matter: the force is calibrated on the disc.
+        Areal density of the disc [kg/m^2]. Only mass ratios matter: the force is calibrated on
+        the disc.
+    hook_density : float or None
+        Areal density of the hook [kg/m^2]; None (default): the disc's, one material, so the
+        hook (2.7 times the disc's area) is 2.7 times heavier and rotates 15 degrees, not 42,
+        when pushed sideways at its end (a lighter hook sweeps too far per substep).
     collision_slop : float
         Allowed overlap [m] (pymunk's default 0.1 is far too large for these sizes).
     iterations : int
@@ -100,6 +104,7 @@ class PhysicsConfig:
     hook_short: float = 0.5
     hook_thickness: float = 0.1
     density: float = 10.0
+    hook_density: float | None = None
     collision_slop: float = 0.005
     iterations: int = 10
 
@@ -112,7 +117,9 @@ class PhysicsConfig:
     def hook_mass(self) -> float:
         """Hook mass [kg]."""
         t = self.hook_thickness
-        return self.density * (self.hook_long * t + (self.hook_short - t) * t)
+        density = self.density if self.hook_density is None else self.hook_density
+        area = self.hook_long * t + (self.hook_short - t) * t
+        return density * area
 
     def __post_init__(self):
         positive = (
@@ -139,6 +146,13 @@ class PhysicsConfig:
                     f"The '{name}' parameter of PhysicsConfig must be a float in the range "
                     f"(0, inf). Got {value!r} instead."
                 )
+        if self.hook_density is not None and not (
+            isinstance(self.hook_density, int | float) and self.hook_density > 0
+        ):
+            raise ValueError(
+                "The 'hook_density' parameter of PhysicsConfig must be None or a float in the "
+                f"range (0, inf). Got {self.hook_density!r} instead."
+            )
         for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:

@@ -1,168 +1,185 @@
 """A scripted (not learned) controller that solves the task through the action interface.
 
-It shows the task is solvable within 100 actions, and gives the tests a success rate to check.
-Each decision is random-shooting model-predictive control: from the current configuration (read
-from ``info``), a noise-free copy of the environment simulates a few short random action
-sequences, each is scored by a hand-written cost, and the first action of the best sequence is sent
-to ``env.step``. The copy is a model of the world, never the world: the real episode advances only
-through actions, with the environment's own action noise.
+It shows that the task is solvable within 100 actions and gives the tests a success rate to
+check. Each decision is a two-action exhaustive look-ahead (16 x 16 action pairs, ~6 ms) in a
+noise-free model of the table, scored by a hand-written cost; the first action of the best pair is
+sent to ``env.step``. The model is a second :class:`~domains.mediated.physics.TablePhysics` set to
+the configuration read from ``info``: the real episode advances only through actions, with the
+environment's own action noise.
 
-The cost is a shaping written by hand: the disc's distance to the goal, a large penalty while the
-disc is out of reach, and, while it is, the distance between the disc and the hook's pocket (the
-inside of the L, next to the short arm), so that the hook is brought around the disc and then
-pulled in.
+The cost has three stages, each ranked above the next:
+
+1. the disc is within reach: its distance to the goal;
+2. the disc sits in the hook's pocket (against the short arm, on the long arm's side): its
+   distance beyond the range, so the hook is pulled in;
+3. otherwise: how far the hook's points H, K, E are from a target pose. The hooked pose lays the
+   long arm radially beside the disc with the corner just beyond it and the short arm behind it;
+   until the corner is beyond the disc the target is a staging pose shifted sideways, so that the
+   short arm passes the disc.
 """
 
 from __future__ import annotations
 
 import math
 
-import numpy as np
-
-from .env import N_ACTIONS, MediatedInteractionEnv
+from .frames import salient_points
+from .physics import DISC, HOOK, TablePhysics
 
 __all__ = ["ScriptedController", "run_episode"]
 
 
 class ScriptedController:
-    """Random-shooting MPC on a noise-free copy of a :class:`MediatedInteractionEnv`.
+    """Two-step look-ahead control of a :class:`MediatedInteractionEnv` with a shaped cost.
 
     Parameters
     ----------
     env : MediatedInteractionEnv
-        The environment to control (its parameters, frame included, are copied into the model).
-    horizon : int, default 4
-        Length of each simulated action sequence.
-    n_sequences : int, default 32
-        Random continuations tried after each of the 16 possible first actions (plus the rest of
-        the previous best plan).
-    rng : None, int, numpy.random.Generator
-        Seed of the sequence sampler.
+        The environment to control; its frame and physics are copied into the model.
 
     Notes
     -----
-    Cost: ``16 * n_sequences * horizon`` simulated actions (~15 us each) per decision, ~4 ms.
+    Cost: 272 simulated actions (~20 us each) per decision, ~6 ms. Deterministic: the same
+    ``info`` gives the same action.
 
     Examples
     --------
+    >>> from domains.mediated import MediatedInteractionEnv
     >>> env = MediatedInteractionEnv(scenario="single")
-    >>> success, steps = run_episode(env, ScriptedController(env, rng=0), seed=0)
+    >>> success, steps = run_episode(env, ScriptedController(env), seed=0)
     >>> success
     True
     """
 
-    def __init__(self, env, *, horizon: int = 4, n_sequences: int = 4, rng=None):
+    def __init__(self, env):
         env = env.unwrapped
         self.env = env
-        self.horizon = int(horizon)
-        self.n_sequences = int(n_sequences)
-        self.rng = np.random.default_rng(rng)
-        physics = env.physics.config
-        self.model = MediatedInteractionEnv(
-            env.frame,
-            "single",
-            action_noise=0.0,
-            max_steps=10**9,
-            interaction_radius=env.interaction_radius,
-            goal_radius=env.goal_radius,
-            mediated_band=env.mediated_band,
-            dt=physics.dt,
-            n_push=physics.n_push,
-            n_settle=physics.n_settle,
-            linear_damping=physics.linear_damping,
-            push_distance=physics.push_distance,
-            wall_half_size=physics.wall_half_size,
-            disc_radius=physics.disc_radius,
-            hook_long=physics.hook_long,
-            hook_short=physics.hook_short,
-            hook_thickness=physics.hook_thickness,
-            density=physics.density,
-            collision_slop=physics.collision_slop,
-            solver_iterations=physics.iterations,
-        )
-        geometry = env.physics.hook_geometry
+        self.frame = env.frame
+        self.reach = env.interaction_radius
+        self.physics = TablePhysics(env.physics.config, fast=env.physics.fast)
+        self.physics.place((0.0, 0.0), (0.0, 1.0), 0.0)
+        self.force = self.physics.push_force
+        cfg = self.physics.config
+        geometry = self.physics.hook_geometry
+        self.local = geometry.points  # H, K, E
         (hx, hy), (kx, ky), (ex, ey) = geometry.points
-        t = physics.hook_thickness
-        # The pocket: where the disc should sit, against the short arm, beside the long arm.
-        along = (ex - kx, ey - ky)
-        n = math.hypot(*along)
-        along = (along[0] / n, along[1] / n)
-        side = (hx - kx, hy - ky)
-        n = math.hypot(*side)
-        side = (side[0] / n, side[1] / n)
-        gap = physics.disc_radius + 0.5 * t + 0.02
-        self._pocket_local = (
-            kx + gap * along[0] + gap * side[0],
-            ky + gap * along[1] + gap * side[1],
-        )
-        self._corner_local = (kx, ky)
-        self._plan: list[int] = []
+        self.r = cfg.disc_radius
+        self.t = cfg.hook_thickness
+        self.arm_long = math.dist((kx, ky), (ex, ey))
+        self.arm_short = math.dist((kx, ky), (hx, hy))
 
-    def _cost(self, info) -> float:
-        disc = info["disc_position"]
-        reach = self.env.interaction_radius
-        d = math.hypot(disc[0], disc[1])
-        cost = d
-        if d > reach - 0.05:
-            (kx, ky) = info["hook_points"][1]
-            angle = info["hook_angle"]
-            c, s = math.cos(angle), math.sin(angle)
-            lx, ly = self._corner_local
-            cx, cy = kx - (c * lx - s * ly), ky - (s * lx + c * ly)
-            px, py = self._pocket_local
-            pocket = (cx + c * px - s * py, cy + s * px + c * py)
-            # Keep a hook point within reach, or the hook is lost for good.
-            nearest = min(math.hypot(x, y) for x, y in info["hook_points"])
-            cost += (
-                5.0 * (d - reach + 0.05)
-                + 2.0 * math.hypot(disc[0] - pocket[0], disc[1] - pocket[1])
-                + 20.0 * max(0.0, nearest - reach + 0.15)
-            )
-        return cost
+    # -- model ----------------------------------------------------------------------------
+    def _set(self, state):
+        (dx, dy), (hx, hy, angle) = state
+        disc, hook = self.physics.bodies
+        disc.angle = 0.0
+        disc.position = (dx, dy)
+        disc.velocity = (0.0, 0.0)
+        disc.angular_velocity = 0.0
+        hook.angle = angle
+        hook.position = (hx, hy)
+        hook.velocity = (0.0, 0.0)
+        hook.angular_velocity = 0.0
+        space = self.physics.space
+        space.reindex_shapes_for_body(disc)
+        space.reindex_shapes_for_body(hook)
+
+    def _points(self, state):
+        (dx, dy), (x, y, angle) = state
+        c, s = math.cos(angle), math.sin(angle)
+        return [(x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self.local]
+
+    def _simulate(self, state, action):
+        """The configuration after ``action`` (no noise), or None if it does nothing."""
+        k = 1 + (action - 1) // 4
+        disc = state[0]
+        tip, corner, end = self._points(state)
+        target = (None, disc, tip, corner, end)[k]
+        if math.hypot(*target) > self.reach:
+            return None
+        points = salient_points(disc, tip, corner, end, state[1][:2], k)
+        e1x, e1y, e2x, e2y = self.frame.directions(points, 0.0 if k == 1 else state[1][2])
+        j = (action - 1) % 4
+        sign = 1.0 if j % 2 == 0 else -1.0
+        ux, uy = (e1x, e1y) if j < 2 else (e2x, e2y)
+        self._set(state)
+        local = (0.0, 0.0) if k == 1 else self.local[k - 2]
+        self.physics.push(
+            DISC if k == 1 else HOOK, local, sign * self.force * ux, sign * self.force * uy
+        )
+        return self.physics.disc_position(), self.physics.hook_pose()
+
+    # -- cost -----------------------------------------------------------------------------
+    def _cost(self, state):
+        disc = state[0]
+        d = math.hypot(*disc)
+        if d <= self.reach - 0.02:
+            return d
+        ux, uy = disc[0] / d, disc[1] / d
+        tip, corner, end = self._points(state)
+        angle = state[1][2]
+        # The hook's own axes: a along the long arm (K -> E), b along the short arm (K -> H).
+        ax, ay = math.cos(angle), math.sin(angle)
+        bx, by = -ay, ax
+        rx, ry = disc[0] - corner[0], disc[1] - corner[1]
+        along, side = rx * ax + ry * ay, rx * bx + ry * by
+        pulling = ax * -ux + ay * -uy > 0.7  # E points to the goal
+        if (
+            pulling
+            and self.t / 2 <= along <= self.t / 2 + 3 * self.r
+            and 0.0 <= side <= self.arm_short + 0.05
+        ):
+            return 10.0 + 5.0 * (d - self.reach)
+        # Target poses: long arm radial (E towards the goal), short arm across the disc's line.
+        wx, wy = uy, -ux  # the direction the short arm points when K -> E is -u
+        margin = self.r + self.t / 2 + 0.1
+        beyond = (corner[0] * ux + corner[1] * uy) - d
+        lateral = 0.25 if beyond >= margin - 0.08 else 0.85
+        kx = disc[0] + margin * ux - lateral * wx
+        ky = disc[1] + margin * uy - lateral * wy
+        targets = (
+            (kx + self.arm_short * wx, ky + self.arm_short * wy),
+            (kx, ky),
+            (kx - self.arm_long * ux, ky - self.arm_long * uy),
+        )
+        error = sum(
+            (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2
+            for p, q in zip((tip, corner, end), targets, strict=True)
+        )
+        stage = 20.0 if lateral < 0.5 else 40.0
+        # Losing every hook point out of reach is fatal.
+        nearest = min(math.hypot(*p) for p in (tip, corner, end))
+        return stage + error + 50.0 * max(0.0, nearest - self.reach + 0.1) + (d - self.reach)
 
     def act(self, info) -> int:
         """The action to take in the configuration described by ``info``."""
-        disc = tuple(info["disc_position"])
-        (kx, ky) = info["hook_points"][1]
+        disc = (float(info["disc_position"][0]), float(info["disc_position"][1]))
         angle = float(info["hook_angle"])
+        kx, ky = info["hook_points"][1]
+        lx, ly = self.local[1]
         c, s = math.cos(angle), math.sin(angle)
-        lx, ly = self._corner_local
-        hook_xy = (kx - (c * lx - s * ly), ky - (s * lx + c * ly))
-        options = {"disc_position": disc, "hook_position": hook_xy, "hook_angle": angle}
-        # Every first action, each followed by a few random continuations (and by the rest of
-        # the previous plan): the first action is then chosen exhaustively.
-        tails = self.rng.integers(1, N_ACTIONS, size=(self.n_sequences, self.horizon - 1)).tolist()
-        if len(self._plan) > 2:
-            tails.append(self._plan[2:] + [int(self.rng.integers(1, N_ACTIONS))])
-        best, best_cost = None, math.inf
-        model = self.model
-        for first in range(1, N_ACTIONS):
-            for tail in tails:
-                sequence = [first, *tail]
-                model.reset(options=options)
-                cost = 0.0
-                for depth, a in enumerate(sequence):
-                    _, _, terminated, _, step_info = model.step(a)
-                    if terminated:
-                        cost = -100.0 + depth  # reaching the goal sooner is better
-                        break
-                    cost = self._cost(step_info)
-                if cost < best_cost:
-                    best, best_cost = sequence, cost
-        self._plan = list(best)
-        return best[0]
+        state = (disc, (kx - (c * lx - s * ly), ky - (s * lx + c * ly), angle))
+        best_action, best_cost = 0, self._cost(state)
+        for first in range(1, 17):
+            after = self._simulate(state, first)
+            if after is None:
+                continue
+            cost = self._cost(after)
+            for second in range(1, 17):
+                later = self._simulate(after, second)
+                if later is not None:
+                    cost = min(cost, self._cost(later))
+            if cost < best_cost - 1e-9:
+                best_action, best_cost = first, cost
+        return best_action
 
 
-def run_episode(env, controller, *, seed=None, scenario=None, max_steps: int | None = None):
-    """Run one episode with ``controller``; return ``(success, n_actions)``."""
+def run_episode(env, controller, *, seed=None, scenario=None):
+    """Run one episode of ``env`` with ``controller``; return ``(success, n_actions)``."""
     options = None if scenario is None else {"scenario": scenario}
     _, info = env.reset(seed=seed, options=options)
-    controller._plan = []
-    limit = env.unwrapped.max_steps if max_steps is None else max_steps
-    for step in range(1, limit + 1):
+    steps = 0
+    while True:
         _, _, terminated, truncated, info = env.step(controller.act(info))
-        if terminated:
-            return True, step
-        if truncated:
-            break
-    return False, limit
+        steps += 1
+        if terminated or truncated:
+            return bool(terminated), steps
