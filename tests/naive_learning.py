@@ -188,3 +188,38 @@ def chain_q_star(n_states, gamma, slip=0.0):
             return new
         q = new
     return q
+
+
+class ChainEnv:
+    """A small Gymnasium-style chain: observation = [state], actions 0 = left, 1 = right.
+
+    Starts in a uniformly random state; moving right from the last state terminates with
+    reward 1; ``max_steps`` truncates (so learners must bootstrap there). ``slip`` flips the
+    move with that probability.
+    """
+
+    def __init__(self, n_states=5, max_steps=20, slip=0.0):
+        import gymnasium as gym
+
+        self.n_states, self.max_steps, self.slip = n_states, max_steps, slip
+        self.action_space = gym.spaces.Discrete(2)
+        self.observation_space = gym.spaces.Box(0.0, n_states - 1.0, shape=(1,))
+        self.np_random = np.random.default_rng()
+        self.n_resets = 0
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self.n_resets += 1
+        self.s = int(self.np_random.integers(self.n_states))
+        self.t = 0
+        return np.array([float(self.s)]), {}
+
+    def step(self, action):
+        assert action in (0, 1), action
+        move = action if self.np_random.random() >= self.slip else 1 - action
+        self.t += 1
+        if move == 1 and self.s == self.n_states - 1:
+            return np.array([float(self.s)]), 1.0, True, False, {}
+        self.s = min(self.s + 1, self.n_states - 1) if move == 1 else max(self.s - 1, 0)
+        return np.array([float(self.s)]), 0.0, False, self.t >= self.max_steps, {}

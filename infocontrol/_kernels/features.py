@@ -37,25 +37,30 @@ def _categorical_bin(x, lo, n_values):
 
 @njit(**JIT)
 def rbf_features(
-    obs, low, high, cont_cols, centers, inv_widths, cat_cols, cat_n, cat_offset, flags,
+    obs, low, high, cont_cols, centers_t, inv_widths_t, cat_cols, cat_n, cat_offset, flags,
     out_idx, out_val,
 ):  # fmt: skip
     """Gaussians on the continuous columns, one indicator per categorical column, a bias.
 
     Layout: ``[g_0 .. g_{C-1}, categorical indicators (cat_offset[j] + value), bias]``.
-    ``flags = [bias, normalize]``; normalisation divides the Gaussians (only) by their sum.
+    ``centers_t``/``inv_widths_t`` are (n_continuous, n_centers): the inner loop runs over
+    centres, contiguous and vectorisable, while each centre's sum keeps the column order.
+    ``flags = [bias, normalize, index of the bias]``; normalisation divides the Gaussians (only)
+    by their sum.
     """
-    n_centers = centers.shape[0]
-    n_cont = cont_cols.shape[0]
+    n_centers = centers_t.shape[1]
+    for c in range(n_centers):
+        out_idx[c] = c
+        out_val[c] = 0.0
+    for j in range(cont_cols.shape[0]):
+        col = cont_cols[j]
+        x = _clip(obs[col], low[col], high[col])
+        for c in range(n_centers):
+            z = (x - centers_t[j, c]) * inv_widths_t[j, c]
+            out_val[c] += z * z
     total = 0.0
     for c in range(n_centers):
-        s = 0.0
-        for j in range(n_cont):
-            col = cont_cols[j]
-            z = (_clip(obs[col], low[col], high[col]) - centers[c, j]) * inv_widths[c, j]
-            s += z * z
-        g = np.exp(-0.5 * s)
-        out_idx[c] = c
+        g = np.exp(-0.5 * out_val[c])
         out_val[c] = g
         total += g
     if flags[1] != 0 and total > 0.0:
@@ -120,37 +125,75 @@ def tile_features(obs, low, high, tiles, offsets, strides, params, out_idx, out_
     return n_tilings
 
 
-@njit(**JIT)
-def rbf_transform(
-    X, low, high, cont_cols, centers, inv_widths, cat_cols, cat_n, cat_offset, flags,
-    n_features, out_idx, out_val,
-):  # fmt: skip
-    out = np.zeros((X.shape[0], n_features))
-    for r in range(X.shape[0]):
-        n = rbf_features(
-            X[r], low, high, cont_cols, centers, inv_widths, cat_cols, cat_n, cat_offset,
-            flags, out_idx, out_val,
-        )  # fmt: skip
-        for j in range(n):
-            out[r, out_idx[j]] += out_val[j]
-    return out
+# --- packed parameters ---------------------------------------------------------------------
+# A Python -> numba call pays for unboxing every array argument (~0.1-0.2 us each), so the
+# learner passes each representation's parameters as one float64 and one int64 array; these
+# helpers slice them back into the arrays above (views, no copies). Layouts, written by the
+# ``_pack`` methods of infocontrol.learning.representations:
+#   RBF    ip = [n_dims, n_cont, n_centers, n_cat, bias, normalize, bias_index,
+#                cont_cols, cat_cols, cat_n, cat_offset]
+#          fp = [low, high, centers_t (n_cont * n_centers), inv_widths_t (same)]
+#   sparse ip = [n_dims, bins, offset, categorical]         fp = [low, high]
+#   tiles  ip = [n_dims, n_tilings, per_tiling, memory, tiles, strides]
+#          fp = [low, high, offsets (n_tilings * n_dims)]
+KIND_RBF = 0
+KIND_SPARSE = 1
+KIND_TILES = 2
 
 
 @njit(**JIT)
-def sparse_transform(X, low, high, bins, offset, categorical, n_features, out_idx, out_val):
-    out = np.zeros((X.shape[0], n_features))
-    for r in range(X.shape[0]):
-        n = sparse_features(X[r], low, high, bins, offset, categorical, out_idx, out_val)
-        for j in range(n):
-            out[r, out_idx[j]] += out_val[j]
-    return out
+def rbf_packed(obs, fp, ip, out_idx, out_val):
+    d, n_cont, n_c, n_cat = ip[0], ip[1], ip[2], ip[3]
+    flags = ip[4:7]
+    o = 7
+    cont_cols = ip[o : o + n_cont]
+    o += n_cont
+    cat_cols = ip[o : o + n_cat]
+    cat_n = ip[o + n_cat : o + 2 * n_cat]
+    cat_offset = ip[o + 2 * n_cat : o + 3 * n_cat]
+    m = n_cont * n_c
+    centers_t = fp[2 * d : 2 * d + m].reshape((n_cont, n_c))
+    inv_t = fp[2 * d + m : 2 * d + 2 * m].reshape((n_cont, n_c))
+    return rbf_features(
+        obs, fp[:d], fp[d : 2 * d], cont_cols, centers_t, inv_t, cat_cols, cat_n, cat_offset,
+        flags, out_idx, out_val,
+    )  # fmt: skip
 
 
 @njit(**JIT)
-def tile_transform(X, low, high, tiles, offsets, strides, params, n_features, out_idx, out_val):
+def sparse_packed(obs, fp, ip, out_idx, out_val):
+    d = ip[0]
+    return sparse_features(
+        obs, fp[:d], fp[d : 2 * d], ip[1 : 1 + d], ip[1 + d : 1 + 2 * d],
+        ip[1 + 2 * d : 1 + 3 * d], out_idx, out_val,
+    )  # fmt: skip
+
+
+@njit(**JIT)
+def tile_packed(obs, fp, ip, out_idx, out_val):
+    d, n_t = ip[0], ip[1]
+    offsets = fp[2 * d : 2 * d + n_t * d].reshape((n_t, d))
+    return tile_features(
+        obs, fp[:d], fp[d : 2 * d], ip[4 : 4 + d], offsets, ip[4 + d : 4 + 2 * d], ip[2:4],
+        out_idx, out_val,
+    )  # fmt: skip
+
+
+@njit(**JIT)
+def packed_features(kind, obs, fp, ip, out_idx, out_val):
+    if kind == KIND_RBF:
+        return rbf_packed(obs, fp, ip, out_idx, out_val)
+    if kind == KIND_SPARSE:
+        return sparse_packed(obs, fp, ip, out_idx, out_val)
+    return tile_packed(obs, fp, ip, out_idx, out_val)
+
+
+@njit(**JIT)
+def transform(kind, X, fp, ip, n_features, out_idx, out_val):
+    """Dense feature matrix of the rows of X (inspection and tests)."""
     out = np.zeros((X.shape[0], n_features))
     for r in range(X.shape[0]):
-        n = tile_features(X[r], low, high, tiles, offsets, strides, params, out_idx, out_val)
+        n = packed_features(kind, X[r], fp, ip, out_idx, out_val)
         for j in range(n):
             out[r, out_idx[j]] += out_val[j]
     return out

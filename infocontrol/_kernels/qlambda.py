@@ -2,8 +2,9 @@
 
 State lives in preallocated arrays owned by ``infocontrol.learning.QLambda``:
 
-- ``theta``, ``trace``: float64 ``[n_actions * n_features]``, action-major (block a holds
-  ``w[a, :]``).
+- ``theta``, ``trace``: float64 ``[n_features * n_actions]``, feature-major (entry
+  ``i * n_actions + a`` is ``w[a, i]``), so Q(s, .) for all actions is one pass over the active
+  features whose inner loop over actions vectorises without reordering any sum.
 - ``tlist``/``tmark``: the positions of ``trace`` that are non-zero since the traces were last
   cleared (a list plus a membership mark), so decay, update and reset cost O(touched entries),
   never O(n_actions * n_features) unless every entry was touched.
@@ -24,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from infocontrol._kernels import JIT
-from infocontrol._kernels.features import rbf_features, sparse_features, tile_features
+from infocontrol._kernels.features import packed_features
 
 # istate layout
 I_N_ACTIONS = 0
@@ -51,6 +52,33 @@ F_ALPHA = 5  # the step size of the last update (dabney: the running bound)
 F_LAST_TD = 6
 F_SIZE = 7
 
+# ibuf header: offsets of the regions of fbuf (F) and ibuf (I), sizes, and the two cursors
+H_KIND = 0
+H_SIZE = 1  # n_features * n_actions
+H_N_ACTIVE = 2
+H_N_ACTIONS = 3
+H_THETA = 4  # F
+H_TRACE = 5  # F
+H_CUR_VAL = 6  # F
+H_NXT_VAL = 7  # F
+H_Q = 8  # F
+H_FSTATE = 9  # F
+H_UNIFORMS = 10  # F
+H_N_UNIFORMS = 11
+H_ACT_UNIFORMS = 12  # F, 3 numbers
+H_FREP = 13  # F, representation parameters ...
+H_FREP_END = 14
+H_TLIST = 15  # I
+H_TMARK = 16  # I
+H_CUR_IDX = 17  # I
+H_NXT_IDX = 18  # I
+H_ISTATE = 19  # I
+H_IREP = 20  # I
+H_IREP_END = 21
+H_UPOS = 22  # cursor into the learner's uniforms
+H_ACT_POS = 23
+H_SIZE_HEADER = 24
+
 OP_RESET = 0
 OP_STEP = 1
 OP_ACT = 2  # epsilon-greedy with the fstate epsilon, or greedy if code == 1; no state change
@@ -65,19 +93,24 @@ ERR_DIVERGED = -5
 
 @njit(**JIT)
 def _next_uniform(uniforms, upos):
+    # The wrapper refills the buffer before every call; wrapping keeps a misuse memory-safe.
+    if upos[0] >= uniforms.shape[0]:
+        upos[0] = 0
     u = uniforms[upos[0]]
     upos[0] += 1
     return u
 
 
 @njit(**JIT)
-def _q_all(theta, idx, val, n, n_actions, n_features, q):
+def _q_all(theta, idx, val, n, n_actions, q):
+    # Each q[b] is summed over j in order: the same rounding as a per-action dot product.
     for b in range(n_actions):
-        base = b * n_features
-        s = 0.0
-        for j in range(n):
-            s += theta[base + idx[j]] * val[j]
-        q[b] = s
+        q[b] = 0.0
+    for j in range(n):
+        base = idx[j] * n_actions
+        v = val[j]
+        for b in range(n_actions):
+            q[b] += theta[base + b] * v
 
 
 @njit(**JIT)
@@ -119,11 +152,22 @@ def _epsilon_greedy(q, n_actions, epsilon, uniforms, upos):
 
 
 @njit(**JIT)
+def _dense(n_list, size):
+    # Past a third of the table a contiguous sweep (vectorised) beats the indirect list.
+    return 3 * n_list > size
+
+
+@njit(**JIT)
 def _clear_traces(trace, tlist, tmark, istate):
-    for k in range(istate[I_N_LIST]):
-        p = tlist[k]
-        trace[p] = 0.0
-        tmark[p] = 0
+    n_list = istate[I_N_LIST]
+    if _dense(n_list, trace.shape[0]):
+        trace[:] = 0.0
+        tmark[:] = 0
+    else:
+        for k in range(n_list):
+            p = tlist[k]
+            trace[p] = 0.0
+            tmark[p] = 0
     istate[I_N_LIST] = 0
 
 
@@ -142,18 +186,16 @@ def _td_step(
 ):  # fmt: skip
     """One transition (s, a, r, s'); ``code``: bit 0 terminated, bit 1 truncated."""
     n_actions = istate[I_N_ACTIONS]
-    n_features = istate[I_N_FEATURES]
     gamma = fstate[F_GAMMA]
     terminated = (code & 1) != 0
     ended = code != 0
     a = istate[I_ACTION]
     n_cur = istate[I_N_CUR]
-    base_a = a * n_features
 
     q_sa = 0.0
     l1 = 0.0
     for j in range(n_cur):
-        q_sa += theta[base_a + cur_idx[j]] * cur_val[j]
+        q_sa += theta[cur_idx[j] * n_actions + a] * cur_val[j]
         l1 += abs(cur_val[j])
 
     next_action = 0
@@ -161,7 +203,7 @@ def _td_step(
     if terminated:
         target = reward
     else:
-        _q_all(theta, nxt_idx, nxt_val, n_nxt, n_actions, n_features, q)
+        _q_all(theta, nxt_idx, nxt_val, n_nxt, n_actions, q)
         if ended:
             # Truncation bootstraps; the greedy action matters only to dabney's bound.
             greedy = _greedy(q, n_actions, uniforms, upos)
@@ -176,11 +218,16 @@ def _td_step(
     # Traces: decay every touched entry, then mark phi(s, a).
     decay = gamma * fstate[F_LAMBDA]
     n_list = istate[I_N_LIST]
-    for k in range(n_list):
-        trace[tlist[k]] *= decay
+    size = trace.shape[0]
+    if _dense(n_list, size):
+        for p in range(size):
+            trace[p] *= decay
+    else:
+        for k in range(n_list):
+            trace[tlist[k]] *= decay
     mode = istate[I_TRACES]
     for j in range(n_cur):
-        p = base_a + cur_idx[j]
+        p = cur_idx[j] * n_actions + a
         v = cur_val[j]
         if tmark[p] == 0:
             tmark[p] = 1
@@ -208,11 +255,10 @@ def _td_step(
         if not terminated:
             # Dabney & Barto (2012): alpha <= 1 / |e . (gamma phi(s', a*) - phi(s, a))|.
             d = 0.0
-            base_g = greedy * n_features
             for j in range(n_nxt):
-                d += gamma * trace[base_g + nxt_idx[j]] * nxt_val[j]
+                d += gamma * trace[nxt_idx[j] * n_actions + greedy] * nxt_val[j]
             for j in range(n_cur):
-                d -= trace[base_a + cur_idx[j]] * cur_val[j]
+                d -= trace[cur_idx[j] * n_actions + a] * cur_val[j]
             d = abs(d)
             if d > 0.0 and 1.0 / d < alpha:
                 alpha = 1.0 / d
@@ -221,9 +267,13 @@ def _td_step(
 
     if l1 > 0.0:  # as RLPy: an all-zero phi(s) carries no information to learn from
         scale = alpha * delta
-        for k in range(n_list):
-            p = tlist[k]
-            theta[p] += scale * trace[p]
+        if _dense(n_list, size):
+            for p in range(size):
+                theta[p] += scale * trace[p]
+        else:
+            for k in range(n_list):
+                p = tlist[k]
+                theta[p] += scale * trace[p]
     istate[I_STEPS] += 1
 
     if ended:
@@ -244,7 +294,6 @@ def _agent_op(
     istate, fstate, uniforms, upos, reward, code,
 ):  # fmt: skip
     n_actions = istate[I_N_ACTIONS]
-    n_features = istate[I_N_FEATURES]
     if op == OP_STEP:
         if istate[I_IN_EPISODE] == 0:
             return ERR_NOT_STARTED
@@ -252,7 +301,7 @@ def _agent_op(
             n_nxt, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
             istate, fstate, uniforms, upos, reward, code,
         )  # fmt: skip
-    _q_all(theta, nxt_idx, nxt_val, n_nxt, n_actions, n_features, q)
+    _q_all(theta, nxt_idx, nxt_val, n_nxt, n_actions, q)
     if op == OP_Q:
         return 0
     if op == OP_ACT:
@@ -279,50 +328,39 @@ def _check_obs(obs, istate):
 
 
 @njit(**JIT)
-def rbf_agent(
-    low, high, cont_cols, centers, inv_widths, cat_cols, cat_n, cat_offset, flags,
-    op, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
-    istate, fstate, uniforms, upos, obs, reward, code,
-):  # fmt: skip
+def agent(fbuf, ibuf, obs, reward, op, code):
+    """One operation of the learner; all state in ``fbuf`` (float64) and ``ibuf`` (int64).
+
+    Packing keeps the Python -> numba call at 6 arguments (each unboxed array costs ~0.1 us).
+    The ``H_*`` slots at the start of ``ibuf`` give the offsets of the regions.
+    """
+    size = ibuf[H_SIZE]
+    n_active = ibuf[H_N_ACTIVE]
+    n_actions = ibuf[H_N_ACTIONS]
+    theta = fbuf[ibuf[H_THETA] : ibuf[H_THETA] + size]
+    trace = fbuf[ibuf[H_TRACE] : ibuf[H_TRACE] + size]
+    cur_val = fbuf[ibuf[H_CUR_VAL] : ibuf[H_CUR_VAL] + n_active]
+    nxt_val = fbuf[ibuf[H_NXT_VAL] : ibuf[H_NXT_VAL] + n_active]
+    q = fbuf[ibuf[H_Q] : ibuf[H_Q] + n_actions]
+    fstate = fbuf[ibuf[H_FSTATE] : ibuf[H_FSTATE] + F_SIZE]
+    fp = fbuf[ibuf[H_FREP] : ibuf[H_FREP_END]]
+    tlist = ibuf[ibuf[H_TLIST] : ibuf[H_TLIST] + size]
+    tmark = ibuf[ibuf[H_TMARK] : ibuf[H_TMARK] + size]
+    cur_idx = ibuf[ibuf[H_CUR_IDX] : ibuf[H_CUR_IDX] + n_active]
+    nxt_idx = ibuf[ibuf[H_NXT_IDX] : ibuf[H_NXT_IDX] + n_active]
+    istate = ibuf[ibuf[H_ISTATE] : ibuf[H_ISTATE] + I_SIZE]
+    ip = ibuf[ibuf[H_IREP] : ibuf[H_IREP_END]]
+    if op == OP_STEP or op == OP_RESET:
+        uniforms = fbuf[ibuf[H_UNIFORMS] : ibuf[H_UNIFORMS] + ibuf[H_N_UNIFORMS]]
+        upos = ibuf[H_UPOS : H_UPOS + 1]
+    else:  # act / q draw from their own three numbers, never from the learner's stream
+        uniforms = fbuf[ibuf[H_ACT_UNIFORMS] : ibuf[H_ACT_UNIFORMS] + 3]
+        ibuf[H_ACT_POS] = 0
+        upos = ibuf[H_ACT_POS : H_ACT_POS + 1]
     err = _check_obs(obs, istate)
     if err != 0:
         return err
-    n = rbf_features(
-        obs, low, high, cont_cols, centers, inv_widths, cat_cols, cat_n, cat_offset, flags,
-        nxt_idx, nxt_val,
-    )  # fmt: skip
-    return _agent_op(
-        op, n, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
-        istate, fstate, uniforms, upos, reward, code,
-    )  # fmt: skip
-
-
-@njit(**JIT)
-def sparse_agent(
-    low, high, bins, offset, categorical,
-    op, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
-    istate, fstate, uniforms, upos, obs, reward, code,
-):  # fmt: skip
-    err = _check_obs(obs, istate)
-    if err != 0:
-        return err
-    n = sparse_features(obs, low, high, bins, offset, categorical, nxt_idx, nxt_val)
-    return _agent_op(
-        op, n, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
-        istate, fstate, uniforms, upos, reward, code,
-    )  # fmt: skip
-
-
-@njit(**JIT)
-def tile_agent(
-    low, high, tiles, offsets, strides, params,
-    op, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
-    istate, fstate, uniforms, upos, obs, reward, code,
-):  # fmt: skip
-    err = _check_obs(obs, istate)
-    if err != 0:
-        return err
-    n = tile_features(obs, low, high, tiles, offsets, strides, params, nxt_idx, nxt_val)
+    n = packed_features(ibuf[H_KIND], obs, fp, ip, nxt_idx, nxt_val)
     return _agent_op(
         op, n, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
         istate, fstate, uniforms, upos, reward, code,

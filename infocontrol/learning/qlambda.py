@@ -167,15 +167,6 @@ class QLambda:
 
         rep = representation
         size = self.n_actions * rep.n_features
-        self._theta = np.zeros(size)
-        self._trace = np.zeros(size)
-        self._tlist = np.zeros(size, dtype=np.int64)
-        self._tmark = np.zeros(size, dtype=np.uint8)
-        self._cur_idx = np.zeros(rep.n_active, dtype=np.int64)
-        self._cur_val = np.zeros(rep.n_active)
-        self._nxt_idx = np.zeros(rep.n_active, dtype=np.int64)
-        self._nxt_val = np.zeros(rep.n_active)
-        self._q = np.zeros(self.n_actions)
         istate = np.zeros(_kq.I_SIZE, dtype=np.int64)
         istate[_kq.I_N_ACTIONS] = self.n_actions
         istate[_kq.I_N_FEATURES] = rep.n_features
@@ -190,31 +181,73 @@ class QLambda:
         fstate[_kq.F_A0] = self.a0
         fstate[_kq.F_N0] = self.boyan_n0
         fstate[_kq.F_ALPHA] = self.a0
-        self._istate = istate
-        self._fstate = fstate
-        self._uniforms = self._rng.random(_N_UNIFORMS)
-        self._upos = np.zeros(1, dtype=np.int64)
+        # All state in two buffers: one float64, one int64 (see infocontrol._kernels.qlambda).
+        f_regions = [
+            (_kq.H_THETA, np.zeros(size)),
+            (_kq.H_TRACE, np.zeros(size)),
+            (_kq.H_CUR_VAL, np.zeros(rep.n_active)),
+            (_kq.H_NXT_VAL, np.zeros(rep.n_active)),
+            (_kq.H_Q, np.zeros(self.n_actions)),
+            (_kq.H_FSTATE, fstate),
+            (_kq.H_UNIFORMS, self._rng.random(_N_UNIFORMS)),
+            (_kq.H_ACT_UNIFORMS, np.zeros(_UNIFORMS_PER_STEP)),
+            (_kq.H_FREP, rep._fp),
+        ]
+        i_regions = [
+            (_kq.H_TLIST, np.zeros(size, dtype=np.int64)),
+            (_kq.H_TMARK, np.zeros(size, dtype=np.int64)),
+            (_kq.H_CUR_IDX, np.zeros(rep.n_active, dtype=np.int64)),
+            (_kq.H_NXT_IDX, np.zeros(rep.n_active, dtype=np.int64)),
+            (_kq.H_ISTATE, istate),
+            (_kq.H_IREP, rep._ip),
+        ]
+        header = np.zeros(_kq.H_SIZE_HEADER, dtype=np.int64)
+        header[_kq.H_KIND] = rep._kind
+        header[_kq.H_SIZE] = size
+        header[_kq.H_N_ACTIVE] = rep.n_active
+        header[_kq.H_N_ACTIONS] = self.n_actions
+        header[_kq.H_N_UNIFORMS] = _N_UNIFORMS
+        offset = 0
+        for slot, arr in f_regions:
+            header[slot] = offset
+            offset += arr.size
+        header[_kq.H_FREP_END] = offset
+        offset = header.size
+        for slot, arr in i_regions:
+            header[slot] = offset
+            offset += arr.size
+        header[_kq.H_IREP_END] = offset
+        self._fbuf = np.concatenate([arr for _, arr in f_regions])
+        self._ibuf = np.concatenate([header] + [arr for _, arr in i_regions])
         self._bind()
 
-    # The kernel and its argument tuples are rebuilt after unpickling rather than pickled.
+    # Named views into the two buffers; rebuilt after unpickling (views do not survive pickle).
     def _bind(self):
-        self._kernel = self.representation._agent_kernel
-        self._head = self.representation._kernel_args
-        self._state = (
-            self._theta, self._trace, self._tlist, self._tmark, self._cur_idx, self._cur_val,
-            self._nxt_idx, self._nxt_val, self._q, self._istate, self._fstate,
-        )  # fmt: skip
-        self._step_args = (
-            *self._head, _kq.OP_STEP, *self._state, self._uniforms, self._upos,
-        )  # fmt: skip
-        self._reset_args = (
-            *self._head, _kq.OP_RESET, *self._state, self._uniforms, self._upos,
-        )  # fmt: skip
+        h = self._ibuf[: _kq.H_SIZE_HEADER]
+        size, n_active, n_actions = h[_kq.H_SIZE], h[_kq.H_N_ACTIVE], h[_kq.H_N_ACTIONS]
+
+        def fview(slot, n):
+            return self._fbuf[h[slot] : h[slot] + n]
+
+        def iview(slot, n):
+            return self._ibuf[h[slot] : h[slot] + n]
+
+        self._theta = fview(_kq.H_THETA, size)
+        self._trace = fview(_kq.H_TRACE, size)
+        self._cur_val = fview(_kq.H_CUR_VAL, n_active)
+        self._q = fview(_kq.H_Q, n_actions)
+        self._fstate = fview(_kq.H_FSTATE, _kq.F_SIZE)
+        self._uniforms = fview(_kq.H_UNIFORMS, _N_UNIFORMS)
+        self._act_uniforms = fview(_kq.H_ACT_UNIFORMS, _UNIFORMS_PER_STEP)
+        self._tlist = iview(_kq.H_TLIST, size)
+        self._cur_idx = iview(_kq.H_CUR_IDX, n_active)
+        self._istate = iview(_kq.H_ISTATE, _kq.I_SIZE)
+        self._upos = self._ibuf[_kq.H_UPOS : _kq.H_UPOS + 1]
+        self._kernel = _kq.agent
 
     def __getstate__(self):
-        state = self.__dict__.copy()
-        for key in ("_kernel", "_head", "_state", "_step_args", "_reset_args"):
-            state.pop(key, None)
+        keep = ("representation", "_rng", "_fbuf", "_ibuf")
+        state = {k: v for k, v in self.__dict__.items() if not k.startswith("_") or k in keep}
         return state
 
     def __setstate__(self, state):
@@ -222,13 +255,14 @@ class QLambda:
         self._bind()
 
     # ------------------------------------------------------------------ public attributes
+    # Stored feature-major (see infocontrol._kernels.qlambda); shown action-major, as a view.
     @property
     def weights_(self) -> np.ndarray:
-        return self._theta.reshape(self.n_actions, self.representation.n_features)
+        return self._theta.reshape(self.representation.n_features, self.n_actions).T
 
     @property
     def traces_(self) -> np.ndarray:
-        return self._trace.reshape(self.n_actions, self.representation.n_features)
+        return self._trace.reshape(self.representation.n_features, self.n_actions).T
 
     @property
     def step_size_(self) -> float:
@@ -306,7 +340,9 @@ class QLambda:
     def q_values(self, observation) -> np.ndarray:
         """Q(observation, a) for every action, shape (n_actions,)."""
         obs = self._as_obs(observation)
-        self._call(_kq.OP_Q, obs, np.zeros(1), 0)
+        code = self._kernel(self._fbuf, self._ibuf, obs, 0.0, _kq.OP_Q, 0)
+        if code < 0:
+            self._raise(code, obs)
         return self._q.copy()
 
     def get_config(self) -> dict:
@@ -338,7 +374,7 @@ class QLambda:
     def _begin(self, obs) -> int:
         if self._upos[0] > _N_UNIFORMS - _UNIFORMS_PER_STEP:
             self._refill()
-        a = self._kernel(*self._reset_args, obs, 0.0, 0)
+        a = self._kernel(self._fbuf, self._ibuf, obs, 0.0, _kq.OP_RESET, 0)
         if a < 0:
             self._raise(a, obs)
         return a
@@ -346,21 +382,20 @@ class QLambda:
     def _step(self, obs, reward, terminated, truncated) -> int:
         if self._upos[0] > _N_UNIFORMS - _UNIFORMS_PER_STEP:
             self._refill()
-        a = self._kernel(*self._step_args, obs, reward, int(terminated) | (int(truncated) << 1))
+        a = self._kernel(
+            self._fbuf, self._ibuf, obs, reward, _kq.OP_STEP,
+            (1 if terminated else 0) | (2 if truncated else 0),
+        )  # fmt: skip
         if a < -1:
             self._raise(a, obs)
         return a
 
     def _act(self, obs, uniforms, greedy) -> int:
-        a = self._call(_kq.OP_ACT, obs, uniforms, 1 if greedy else 0)
+        self._act_uniforms[:] = uniforms
+        a = self._kernel(self._fbuf, self._ibuf, obs, 0.0, _kq.OP_ACT, 1 if greedy else 0)
         if a < 0:
             self._raise(a, obs)
         return a
-
-    def _call(self, op, obs, uniforms, code):
-        return self._kernel(
-            *self._head, op, *self._state, uniforms, np.zeros(1, dtype=np.int64), obs, 0.0, code
-        )
 
     def _refill(self):
         self._uniforms[:] = self._rng.random(_N_UNIFORMS)

@@ -18,14 +18,20 @@ import numbers
 import numpy as np
 
 from infocontrol._kernels import features as _features
-from infocontrol._kernels import qlambda as _kq
 from infocontrol._validation import check_float, check_int, check_option
 
 __all__ = ["RBF", "FixedSparse", "TileCoding"]
 
-KIND_RBF = 0
-KIND_SPARSE = 1
-KIND_TILES = 2
+KIND_RBF = _features.KIND_RBF
+KIND_SPARSE = _features.KIND_SPARSE
+KIND_TILES = _features.KIND_TILES
+
+
+def _packed(floats, ints):
+    """The (float64, int64) parameter arrays of a representation, in the kernels' layout."""
+    fp = np.ascontiguousarray(np.concatenate([np.ravel(f) for f in floats]), dtype=np.float64)
+    ip = np.ascontiguousarray(np.concatenate([np.ravel(i) for i in ints]), dtype=np.int64)
+    return fp, ip
 
 
 def _check_box(low, high, owner):
@@ -120,8 +126,8 @@ class _Representation:
             raise ValueError(f"Observations for {type(self).__name__} contain NaN or inf.")
         idx = np.zeros(self.n_active, dtype=np.int64)
         val = np.zeros(self.n_active, dtype=np.float64)
-        out = self._transform_kernel(
-            np.ascontiguousarray(arr), *self._kernel_args, self.n_features, idx, val
+        out = _features.transform(
+            self._kind, np.ascontiguousarray(arr), self._fp, self._ip, self.n_features, idx, val
         )
         return out[0] if single else out
 
@@ -274,18 +280,15 @@ class RBF(_Representation):
         n_cat_features = int(cat_n.sum())
         self.n_features = self.n_centers + n_cat_features + int(self.bias)
         self.n_active = self.n_centers + self.categorical.size + int(self.bias)
-        flags = np.array([int(self.bias), int(self.normalize), self.n_features - 1], np.int64)
-        self._kernel_args = (
-            self.low,
-            self.high,
-            self.cont_cols,
-            self.centers_,
-            np.ascontiguousarray(1.0 / self.widths_),
-            self.categorical,
-            cat_n,
-            cat_offset.astype(np.int64),
-            flags,
-        )
+        n_cont = self.cont_cols.size
+        self._fp, self._ip = _packed(
+            [self.low, self.high, self.centers_.T, 1.0 / self.widths_.T],
+            [
+                [self.n_dims, n_cont, self.n_centers, self.categorical.size, int(self.bias),
+                 int(self.normalize), self.n_features - 1],
+                self.cont_cols, self.categorical, cat_n, cat_offset,
+            ],
+        )  # fmt: skip
         self._resolution = (r_min, r_max)
 
     @staticmethod
@@ -302,9 +305,6 @@ class RBF(_Representation):
         r_min = check_float(pair[0], "resolution", low=0, low_open=True, owner=owner)
         r_max = check_float(pair[1], "resolution", low=r_min, owner=owner)
         return r_min, r_max
-
-    _transform_kernel = staticmethod(_features.rbf_transform)
-    _agent_kernel = staticmethod(_kq.rbf_agent)
 
     def get_config(self) -> dict:
         """JSON-serialisable description (the drawn centres and widths are not included)."""
@@ -371,8 +371,6 @@ class FixedSparse(_Representation):
     """
 
     _kind = KIND_SPARSE
-    _transform_kernel = staticmethod(_features.sparse_transform)
-    _agent_kernel = staticmethod(_kq.sparse_agent)
 
     def __init__(self, low, high, *, bins=20, categorical=None):
         owner = "FixedSparse"
@@ -395,7 +393,9 @@ class FixedSparse(_Representation):
         offset = np.concatenate([[0], np.cumsum(b)[:-1]]).astype(np.int64)
         self.n_features = int(b.sum())
         self.n_active = n
-        self._kernel_args = (self.low, self.high, self.bins_, offset, is_cat.astype(np.int64))
+        self._fp, self._ip = _packed(
+            [self.low, self.high], [[n], self.bins_, offset, is_cat.astype(np.int64)]
+        )
 
     def get_config(self) -> dict:
         """JSON-serialisable description."""
@@ -467,8 +467,6 @@ class TileCoding(_Representation):
     """
 
     _kind = KIND_TILES
-    _transform_kernel = staticmethod(_features.tile_transform)
-    _agent_kernel = staticmethod(_kq.tile_agent)
     _MAX_FEATURES = 2**26
 
     def __init__(
@@ -527,9 +525,10 @@ class TileCoding(_Representation):
             self.n_features = self.memory_size
             params = np.array([0, self.memory_size], dtype=np.int64)
         self.n_active = self.n_tilings
-        self._kernel_args = (
-            self.low, self.high, self.tiles_per_dim, self.offsets_, strides, params,
-        )  # fmt: skip
+        self._fp, self._ip = _packed(
+            [self.low, self.high, self.offsets_],
+            [[n, self.n_tilings], params, self.tiles_per_dim, strides],
+        )
 
     def get_config(self) -> dict:
         """JSON-serialisable description."""
