@@ -342,42 +342,53 @@ def learning_unit(cfg: dict, frame: str, scenario: str, representation: str, run
                           run=[run])  # fmt: skip
 
 
-def build_units(cfg: Config) -> list[tuple[str, dict, callable, tuple]]:
-    """The grid: (kind, key, function, args) for every unit, MI first (they are cheap)."""
+def run_unit(unit: dict) -> xr.Dataset:
+    """Run one unit of the grid from its configuration alone (what the workers execute)."""
+    if unit["kind"] == "mi":
+        return mi_unit(unit, unit["frame"], unit["run"])
+    if unit["kind"] == "mi_shared":
+        return mi_shared_unit(unit, unit["run"])
+    if unit["kind"] == "learn":
+        return learning_unit(unit, unit["frame"], unit["scenario"], unit["representation"],
+                             unit["run"])  # fmt: skip
+    raise ValueError(f"Unknown unit kind {unit['kind']!r}.")
+
+
+MI_KEYS = ("seed", "action_noise", "max_steps", "mi_transitions", "mi_cells", "mi_scenario",
+           "tessellation", "estimates")  # fmt: skip
+LEARN_KEYS = ("seed", "action_noise", "max_steps", "learn_steps", "n_checkpoints",
+              "eval_episodes", "lam", "gamma", "epsilon", "step_size", "a0", "boyan_n0",
+              "traces", "rbf_centers", "rbf_resolution", "fsr_bins")  # fmt: skip
+
+
+def build_units(cfg: Config) -> list[dict]:
+    """The grid: one configuration per unit, holding exactly what determines its result (so a
+    unit is reused after a restart only if nothing it depends on changed). MI units first."""
     sci = science(cfg)
-    mi_keys = ("seed", "action_noise", "max_steps", "mi_transitions", "mi_cells", "mi_scenario",
-               "tessellation", "estimates")  # fmt: skip
-    learn_keys = ("seed", "action_noise", "max_steps", "learn_steps", "n_checkpoints", "eval_episodes", "lam", "gamma", "epsilon",
-                  "step_size", "a0", "boyan_n0", "traces", "rbf_centers", "rbf_resolution",
-                  "fsr_bins")  # fmt: skip
-    mi_base = {k: sci[k] for k in mi_keys}
-    learn_base = {k: sci[k] for k in learn_keys}
+    mi_base = {k: sci[k] for k in MI_KEYS}
+    learn_base = {k: sci[k] for k in LEARN_KEYS}
     units = []
     for run in range(cfg.mi_runs):
         if cfg.tessellation == "shared":
-            key = {"kind": "mi_shared", "frames": sci["frames"], "run": run, **mi_base}
-            units.append(("mi", key, mi_shared_unit, (sci, run)))
+            units.append({"kind": "mi_shared", "frames": sci["frames"], "run": run, **mi_base})
         else:
-            for frame in cfg.frames:
-                key = {"kind": "mi", "frame": frame, "run": run, **mi_base}
-                units.append(("mi", key, mi_unit, (sci, frame, run)))
+            units += [{"kind": "mi", "frame": f, "run": run, **mi_base} for f in cfg.frames]
     for run in range(cfg.learn_runs):
         for frame in cfg.frames:
             for scenario in cfg.scenarios:
                 for rep in cfg.representations:
-                    key = {"kind": "learn", "frame": frame, "scenario": scenario,
-                           "representation": rep, "run": run, **learn_base}  # fmt: skip
-                    units.append(("learn", key, learning_unit, (sci, frame, scenario, rep, run)))
+                    units.append({"kind": "learn", "frame": frame, "scenario": scenario,
+                                  "representation": rep, "run": run, **learn_base})  # fmt: skip
     return units
 
 
 # --------------------------------------------------------------------------------------------
 # Assembling, summarising, reporting
 # --------------------------------------------------------------------------------------------
-def assemble(cfg: Config, done: dict) -> tuple[xr.Dataset, xr.Dataset]:
+def assemble(cfg: Config, units: list[dict], results: list) -> tuple[xr.Dataset, xr.Dataset]:
     """Combine finished unit datasets into the MI and learning datasets of the whole grid."""
-    mi_parts = [ds for (kind, _), ds in done.items() if kind == "mi"]
-    learn_parts = [ds for (kind, _), ds in done.items() if kind == "learn"]
+    mi_parts = [ds for u, ds in zip(units, results, strict=True) if u["kind"] != "learn"]
+    learn_parts = [ds for u, ds in zip(units, results, strict=True) if u["kind"] == "learn"]
     mi = xr.combine_by_coords(mi_parts, combine_attrs="drop").sortby("run")
     mi = mi.reindex(frame=list(cfg.frames), estimate=list(cfg.estimates))
     learn = xr.combine_by_coords(learn_parts, combine_attrs="drop").sortby("run")
@@ -568,3 +579,112 @@ def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Data
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
     return paths
+
+
+# --------------------------------------------------------------------------------------------
+# Running the grid
+# --------------------------------------------------------------------------------------------
+def _executor(cfg: Config, stack):
+    """The executor for the grid, entered into ``stack`` (closed on exit)."""
+    if cfg.dask or cfg.dask_local:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:  # the optional extra
+            raise SystemExit("--dask needs the optional extra: pip install -e '.[distributed]'") from exc
+        if cfg.dask:
+            client = stack.enter_context(Client(cfg.dask))
+        else:
+            cluster = stack.enter_context(LocalCluster(n_workers=cfg.dask_local,
+                                                       threads_per_worker=1, processes=True))  # fmt: skip
+            client = stack.enter_context(Client(cluster))
+        return client.get_executor()
+    if cfg.jobs == 1:
+        return "serial"
+    return None  # run_units' default: a local process pool over all cores (or cfg.jobs)
+
+
+def run(cfg: Config, *, command: str = "") -> dict:
+    """Run (or resume) the whole grid and write every output into ``cfg.out``.
+
+    Returns a dict with the datasets ``mi``, ``learning``, ``summary``, the markdown ``table``,
+    and ``wall_time`` / ``env_steps`` of this invocation.
+    """
+    from contextlib import ExitStack
+
+    from infocontrol._parallel import run_units
+    from infocontrol.results import UnitStore
+
+    out = Path(cfg.out)
+    store = UnitStore(out / "units")
+    store.clean_temporary()
+    units = build_units(cfg)
+    n_done = sum(u in store for u in units)
+    if cfg.progress:
+        print(f"{len(units)} units ({n_done} already in {store.directory}), "
+              f"seed {cfg.seed}, scale {cfg.scale}", file=sys.stderr)  # fmt: skip
+    t0 = time.perf_counter()
+    with ExitStack() as stack:
+        executor = _executor(cfg, stack)
+        results = run_units(run_unit, units, store=store, executor=executor,
+                            n_jobs=cfg.jobs or None, progress=cfg.progress, desc="units")  # fmt: skip
+    wall = time.perf_counter() - t0
+    mi, learn = assemble(cfg, units, results)
+    summary = summarize(cfg, mi, learn)
+    mi.to_netcdf(out / "mutual_information.nc")
+    learn.to_netcdf(out / "learning_curves.nc")
+    summary.to_netcdf(out / "table1.nc")
+    table = table1_markdown(summary, command=command)
+    (out / "table1.md").write_text(table)
+    write_figures(out, mi, learn, summary)
+    eval_steps = float((learn["mean_episode_length"] * cfg.eval_episodes).sum())
+    steps = cfg.mi_runs * len(cfg.frames) * cfg.mi_transitions + eval_steps + (
+        cfg.learn_runs * len(cfg.frames) * len(cfg.scenarios) * len(cfg.representations)
+        * cfg.learn_steps)  # fmt: skip
+    compute = float(mi["seconds"].sum() * len(cfg.frames) if "seconds" in mi else 0.0) + float(
+        learn["seconds"].sum())  # fmt: skip
+    return dict(mi=mi, learning=learn, summary=summary, table=table, wall_time=wall,
+                env_steps=steps, compute_seconds=compute, units=len(units), reused=n_done)
+
+
+def parse_args(argv=None) -> Config:
+    """Command line -> Config: ``--scale`` picks the preset, every field can be overridden."""
+    doc = {f.name: (f.__doc__ or "") for f in dataclasses.fields(Config)}
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--scale", choices=tuple(PRESETS), default="quick",
+                        help="preset of every default below")  # fmt: skip
+    defaults = Config()
+    for f in dataclasses.fields(Config):
+        if f.name == "scale":
+            continue
+        value = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        if isinstance(value, bool):
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
+        elif isinstance(value, tuple):
+            kind = type(value[0]) if value else str
+            parser.add_argument(flag, nargs="+", type=kind, default=None, metavar=f.name.upper())
+        else:
+            parser.add_argument(flag, type=type(value), default=None)
+    del doc
+    args = vars(parser.parse_args(argv))
+    scale = args.pop("scale")
+    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None}
+    return make_config(scale, **overrides)
+
+
+def main(argv=None) -> int:
+    cfg = parse_args(argv)
+    command = "python examples/reproduce_table1.py " + " ".join(
+        sys.argv[1:] if argv is None else argv)  # fmt: skip
+    res = run(cfg, command=command.strip())
+    print(res["table"])
+    rate = res["env_steps"] / res["compute_seconds"] if res["compute_seconds"] else float("nan")
+    print(f"{res['units']} units ({res['reused']} reused) in {res['wall_time']:.1f} s wall; "
+          f"{res['env_steps']:.3g} environment steps, {rate:,.0f} steps per core-second. "
+          f"Outputs in {cfg.out}/")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
