@@ -364,18 +364,23 @@ def control_information(
 
     Bias and which combination to use (measured on synthetic MDPs with known p(s'|s, a), 17
     actions, 3-8 next states per (state, action); ``examples/estimator_regimes.py`` prints the
-    table of the README):
+    tables of the README):
 
     - The plug-in M_s is biased **upward**: H_s(S'|A) is underestimated by about
-      sum_a (R_sa - 1) / (2 n_s), far more than H_s(S'). At 200 samples per state (~12 per
-      pair) it is ~10% too high; at 20 per state (~1 per pair) plug-in H_s(S'|A) is ~0 and
-      M_s is mostly the spread of next states.
-    - ~200 samples per state: ``correction="panzeri_treves"`` or ``"extrapolation"`` with
-      ``plugin`` come within a few percent; ``estimator="grassberger"`` or ``"jackknife"``
-      halve the plug-in error.
-    - ~20 samples per state: no estimator is accurate; ``shuffle`` gives a conservative
-      (downward) value and the ranking of action sets is more trustworthy than the numbers.
-      Check ``mean_samples_per_state_action``.
+      sum_a (R_sa - 1) / (2 n_s), more than H_s(S') is. At 200 samples per state (~12 per pair)
+      it is 3-10% too high; at 20 per state (~1 per pair) plug-in H_s(S'|A) is ~0 and M_s is
+      mostly the spread of next states (3-28% too high, depending on the transition noise).
+    - >= ~200 samples per state: ``estimator="jackknife"``, or ``correction="extrapolation"``
+      with ``plugin`` or ``jackknife``, are within ~1-2%; ``panzeri_treves`` within ~3%.
+    - ~50 per state (~3 per pair): ``estimator="grassberger"``, with or without
+      ``correction="extrapolation"``, within ~3-4%.
+    - ~20 per state (~1 per pair): nothing is reliable; ``grassberger`` (+ ``extrapolation``)
+      errs least (0-13%). Compare action sets at equal sample sizes and check
+      ``mean_samples_per_state_action``.
+    - ``shuffle`` subtracts the bias of an *independent* pair, which overcorrects when the MI is
+      large (-30% at 200 per state): use it to test for the presence of control, not to
+      measure it. ``nsb`` and ``shrinkage`` take the next states seen from s as the alphabet
+      and come out low.
 
     The bootstrap resamples transitions independently, which understates the error of strongly
     autocorrelated trajectories (use independent runs for those).
