@@ -20,5 +20,8 @@ __all__: list[str] = ["__version__"]
 # --- estimators and control information (estimators.py, control.py, capacity.py) -------------
 
 # --- discretisation, sampling, experiments, ranking (discretize.py, sampling.py, ...) ----------
+from infocontrol.discretize import GridDiscretizer, VoronoiDiscretizer  # noqa: E402
+
+__all__ += ["GridDiscretizer", "VoronoiDiscretizer"]
 
 # --- learning lives in the subpackage infocontrol.learning ------------------------------------

@@ -1,0 +1,565 @@
+"""Turn continuous states into integer cell labels: Voronoi cells (k-means) and a uniform grid.
+
+The estimators take integer labels and know nothing of cells; this module knows nothing of
+entropy. Both discretizers are scikit-learn transformers (``get_params``, ``clone``, pipelines).
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+from scipy.spatial import cKDTree
+from sklearn.base import BaseEstimator, TransformerMixin
+
+from infocontrol._kernels import voronoi as _kern
+from infocontrol._random import as_generator
+from infocontrol._validation import check_finite_2d, check_float, check_int
+from infocontrol.exceptions import NotFittedError
+
+__all__ = ["VoronoiDiscretizer", "GridDiscretizer"]
+
+_OWNER = "VoronoiDiscretizer"
+# Rows per block and blocks per group of the k-means++ seeding kernel (two levels of bounding
+# balls: a seed visits O(n / (block * group) + group + block) balls and rows).
+_SEED_BLOCK = 16
+_SEED_GROUP = 8
+# Nearest other centres searched per point before falling back to an exact KD-tree query.
+_N_NEIGHBOURS = 16
+# Neighbour lists are rebuilt once the centres have moved by this fraction of their radius.
+_REFRESH = 0.05
+
+
+def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
+    if X.shape[1] != n_features:
+        raise ValueError(
+            f"'X' has {X.shape[1]} columns, but {owner} was fitted on {n_features} columns."
+        )
+
+
+def _categorical_mask(categorical, n_features: int) -> np.ndarray:
+    mask = np.zeros(n_features, dtype=bool)
+    if categorical is None:
+        return mask
+    values = np.asarray(categorical)
+    if values.dtype == bool:
+        if values.shape != (n_features,):
+            raise ValueError(
+                f"The 'categorical' parameter of {_OWNER} must be a boolean mask of length "
+                f"n_features={n_features} or a list of column indices. Got a mask of shape "
+                f"{values.shape} instead."
+            )
+        return values.copy()
+    if values.ndim != 1 or not np.issubdtype(values.dtype, np.integer):
+        raise TypeError(
+            f"The 'categorical' parameter of {_OWNER} must be None, a list of column indices or "
+            f"a boolean mask. Got {categorical!r} instead."
+        )
+    if values.size and (values.min() < -n_features or values.max() >= n_features):
+        raise ValueError(
+            f"The 'categorical' parameter of {_OWNER} holds column indices outside "
+            f"[0, {n_features}). Got {values.tolist()} instead."
+        )
+    mask[values] = True
+    return mask
+
+
+def _allocate_cells(group_sizes: np.ndarray, n_cells: int) -> np.ndarray:
+    """Cells per group in proportion to its size (largest remainder), at least one each."""
+    n_groups = group_sizes.size
+    share = group_sizes / group_sizes.sum() * (n_cells - n_groups)
+    alloc = 1 + np.floor(share).astype(np.int64)
+    remainder = share - np.floor(share)
+    # Stable order: ties go to the earlier group, so allocation is deterministic.
+    for g in np.argsort(-remainder, kind="stable")[: n_cells - int(alloc.sum())]:
+        alloc[g] += 1
+    return alloc
+
+
+def _kmeans_plusplus(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> np.ndarray:
+    # Leaf order of a KD-tree makes consecutive rows neighbours, so the seeding kernel can skip
+    # whole blocks of rows that a new seed cannot bring closer.
+    order = cKDTree(X, leafsize=16, balanced_tree=False).indices
+    ordered = np.ascontiguousarray(X[order])
+    n_trials = 2 + int(np.log(n_cells))  # scikit-learn's greedy k-means++
+    first = int(gen.integers(X.shape[0]))
+    uniforms = gen.random((n_cells, n_trials))
+    chosen, nearest, dist2 = _kern.kmeanspp_seed(
+        ordered, n_cells, first, uniforms, _SEED_BLOCK, _SEED_GROUP
+    )
+    if chosen[-1] < 0:
+        n_distinct = np.unique(X, axis=0).shape[0]
+        raise ValueError(
+            f"The 'n_cells' parameter of {_OWNER} must not exceed the number of distinct points "
+            f"({n_distinct}). Got {n_cells} instead."
+        )
+    labels = np.empty(X.shape[0], dtype=np.int64)
+    labels[order] = nearest
+    distance = np.empty(X.shape[0])
+    distance[order] = np.sqrt(dist2)
+    return ordered[chosen], (labels, distance)
+
+
+def _random_subset(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> np.ndarray:
+    distinct = np.unique(X, axis=0)
+    if distinct.shape[0] < n_cells:
+        raise ValueError(
+            f"The 'n_cells' parameter of {_OWNER} must not exceed the number of distinct points "
+            f"({distinct.shape[0]}). Got {n_cells} instead."
+        )
+    return distinct[np.sort(gen.choice(distinct.shape[0], size=n_cells, replace=False))], None
+
+
+def _nearest_two(tree: cKDTree, X: np.ndarray, n_centers: int):
+    if n_centers == 1:
+        d, i = tree.query(X, k=1, workers=-1)
+        return i.astype(np.int64), d, np.full(X.shape[0], np.inf)
+    d, i = tree.query(X, k=2, workers=-1)
+    return np.ascontiguousarray(i[:, 0], dtype=np.int64), d[:, 0].copy(), d[:, 1].copy()
+
+
+def _neighbour_lists(tree: cKDTree, centers: np.ndarray):
+    """Nearest other centres of every centre (by distance), and the radius the list covers."""
+    m = min(centers.shape[0] - 1, _N_NEIGHBOURS)
+    dist, index = tree.query(centers, k=m + 1)
+    neighbours = np.ascontiguousarray(index[:, 1:], dtype=np.int64)
+    neighbour_dist = np.ascontiguousarray(dist[:, 1:])
+    # With every other centre in the list, nothing lies outside it.
+    radius = np.full(centers.shape[0], np.inf) if m == centers.shape[0] - 1 else dist[:, -1]
+    return neighbours, neighbour_dist, np.ascontiguousarray(radius)
+
+
+def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assignment=None):
+    """Lloyd iterations with drift bounds and neighbour-list search; KD-tree only as fallback.
+
+    ``assignment`` optionally gives (labels, distances) to the initial centres (the seeding
+    computes them). Returns centres, labels, inertia, the number of iterations and the inertia
+    after seeding and after each iteration. Labels always belong to the returned centres (every
+    iteration ends with an assignment step).
+    """
+    n_centers = centers.shape[0]
+    centers = np.ascontiguousarray(centers, dtype=np.float64)
+    tree = cKDTree(centers)
+    if assignment is None:
+        labels, upper, lower = _nearest_two(tree, X, n_centers)
+    else:
+        labels, upper = assignment[0].copy(), assignment[1].copy()
+        lower = np.zeros(X.shape[0])  # unknown: every point gets checked once
+    if n_centers > 1:
+        neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
+        radius = list_radius
+        moved, moved_most = np.zeros(n_centers), 0.0
+    path = [float(_kern.squared_distance_to_assigned(X, centers, labels).sum())]
+    n_iter = 0
+    for n_iter in range(1, max_iter + 1):  # noqa: B007 - n_iter is reported after the loop
+        sums, counts = _kern.cluster_sums(X, labels, n_centers)
+        empty = np.flatnonzero(counts == 0)
+        if empty.size:
+            # As scikit-learn: move each empty centre onto the point farthest from its centre.
+            dist2 = _kern.squared_distance_to_assigned(X, centers, labels)
+            for c in empty:
+                order = np.argsort(-dist2, kind="stable")
+                p = next(int(p) for p in order if counts[labels[p]] > 1)
+                old = labels[p]
+                counts[old] -= 1
+                sums[old] -= X[p]
+                counts[c] = 1
+                sums[c] = X[p]
+                labels[p] = c
+                dist2[p] = 0.0
+                upper[p] = 0.0
+                lower[p] = 0.0
+        new_centers = sums / counts[:, None]
+        drift = np.sqrt(((new_centers - centers) ** 2).sum(axis=1))
+        centers = new_centers
+        if n_iter > 1 and not np.any(drift) and not empty.size:
+            path.append(path[-1])
+            break
+        n_changed = 0
+        if n_centers > 1:
+            local_drift = drift[neighbours].max(axis=1)
+            old_radius = radius
+            moved += drift
+            moved_most += drift.max()
+            if moved_most > _REFRESH * np.median(list_radius):
+                tree = cKDTree(centers)
+                neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
+                radius, moved[:], moved_most = list_radius, 0.0, 0.0
+            else:
+                # Keep the lists; a centre outside c's list can have come closer by at most
+                # c's own movement plus the largest movement, summed since the lists were made.
+                tree = None
+                _kern.refresh_neighbour_distances(centers, neighbours, neighbour_dist)
+                radius = list_radius - moved - moved_most
+            half_separation = 0.5 * np.minimum(neighbour_dist[:, 0], radius)
+            candidates = _kern.filter_candidates(
+                X, centers, labels, upper, lower, drift, local_drift, old_radius, half_separation
+            )
+            if candidates.size:
+                flagged, n_changed = _kern.assign_with_neighbours(
+                    X,
+                    centers,
+                    candidates,
+                    labels,
+                    upper,
+                    lower,
+                    neighbours,
+                    neighbour_dist,
+                    radius,
+                )
+                hard = candidates[flagged]
+                if hard.size:
+                    tree = cKDTree(centers) if tree is None else tree
+                    new_labels, new_upper, new_lower = _nearest_two(tree, X[hard], n_centers)
+                    n_changed += int(np.count_nonzero(new_labels != labels[hard]))
+                    labels[hard] = new_labels
+                    upper[hard] = new_upper
+                    lower[hard] = new_lower
+        path.append(float(_kern.squared_distance_to_assigned(X, centers, labels).sum()))
+        if n_changed == 0 or float((drift**2).sum()) <= tol:
+            break
+    return centers, labels, path[-1], n_iter, np.asarray(path)
+
+
+class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
+    """Tessellate a continuous state space into Voronoi cells by k-means (Lloyd's algorithm).
+
+    Parameters
+    ----------
+    n_cells : int, default=1000
+        Number of cells (k-means centres), at most the number of distinct points.
+    init : {"k-means++", "random"} or array of shape (n_cells, n_features), default="k-means++"
+        Seeding: D^2 sampling (Arthur & Vassilvitskii 2007), a random subset of the distinct
+        points, or given centres.
+    max_iter : int, default=300
+        Maximum number of Lloyd iterations.
+    tol : float, default=1e-4
+        Stop when the sum of squared centre shifts is at most ``tol`` times the mean per-feature
+        variance of the data (scikit-learn's criterion); iterations also stop as soon as no label
+        changes. ``tol=0`` runs to that strict convergence.
+    categorical : None, list of int, or boolean mask, default=None
+        Columns holding categories (e.g. a one-hot of the current pick). Rows with different
+        values in these columns never share a cell: each combination is clustered on its own,
+        with cells allotted in proportion to its number of rows (at least one each).
+    rng : None, int, SeedSequence or Generator, default=None
+        Source of the seeding randomness.
+
+    Attributes
+    ----------
+    cluster_centers_ : ndarray of shape (n_cells, n_features)
+        Cell centres (the categorical columns hold their group's values).
+    labels_ : ndarray of shape (n_samples,), int64
+        Cell of every training point.
+    inertia_ : float
+        Sum of squared distances from each training point to its centre.
+    n_iter_ : int
+        Lloyd iterations run (summed over categorical groups).
+    inertia_path_ : ndarray
+        Inertia after seeding and after each iteration (non-increasing); for categorical data,
+        of the largest group.
+    n_features_in_ : int
+        Number of columns seen in ``fit``.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf in ``X``, ``n_cells`` larger than the number of distinct points (per categorical
+        group: larger than their total), a wrong number of columns in ``transform``.
+    NotFittedError
+        ``transform`` before ``fit``.
+
+    Notes
+    -----
+    Each iteration moves every centre to the mean of its cell and reassigns points. Hamerly's
+    bounds (an upper bound on the distance to the own centre, a lower bound on the distance to any
+    other) skip the points that cannot change cell; only the rest are queried in a KD-tree of the
+    centres (``scipy.spatial.cKDTree``, all cores). Memory is O(n_samples + n_cells) times
+    n_features: no n_samples x n_cells matrix is ever formed. Distances are Euclidean in the units
+    of ``X``: standardise features with different units first. Labels are int64 in
+    [0, n_cells).
+
+    References
+    ----------
+    .. [1] S. Lloyd, "Least squares quantization in PCM", IEEE Trans. Inf. Theory 28 (1982).
+    .. [2] D. Arthur, S. Vassilvitskii, "k-means++: the advantages of careful seeding", SODA 2007.
+    .. [3] G. Hamerly, "Making k-means even faster", SDM 2010.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import infocontrol as ic
+    >>> X = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.1, 5.0]])
+    >>> disc = ic.VoronoiDiscretizer(n_cells=2, rng=0).fit(X)
+    >>> labels = disc.transform(X)
+    >>> bool(labels[0] == labels[1] != labels[2] == labels[3])
+    True
+    >>> round(disc.inertia_, 3)
+    0.01
+    """
+
+    def __init__(
+        self,
+        n_cells=1000,
+        *,
+        init="k-means++",
+        max_iter=300,
+        tol=1e-4,
+        categorical=None,
+        rng=None,
+    ):
+        self.n_cells = n_cells
+        self.init = init
+        self.max_iter = max_iter
+        self.tol = tol
+        self.categorical = categorical
+        self.rng = rng
+
+    def _seed(self, X, n_cells, gen):
+        if isinstance(self.init, str):
+            if self.init == "k-means++":
+                return _kmeans_plusplus(X, n_cells, gen)
+            if self.init == "random":
+                return _random_subset(X, n_cells, gen)
+        if isinstance(self.init, str) or self.init is None:
+            raise ValueError(
+                f"The 'init' parameter of {_OWNER} must be 'k-means++', 'random' or an array of "
+                f"shape (n_cells, n_features). Got {self.init!r} instead."
+            )
+        centers = check_finite_2d(self.init, "init")
+        if centers.shape != (n_cells, X.shape[1]):
+            raise ValueError(
+                f"The 'init' parameter of {_OWNER} must have shape (n_cells, n_features) = "
+                f"({n_cells}, {X.shape[1]}). Got {centers.shape} instead."
+            )
+        return centers, None
+
+    def fit(self, X, y=None):
+        """Fit the cells to ``X`` of shape (n_samples, n_features); ``y`` is ignored."""
+        X = check_finite_2d(X, "X")
+        n_cells = check_int(self.n_cells, "n_cells", low=1, owner=_OWNER)
+        max_iter = check_int(self.max_iter, "max_iter", low=1, owner=_OWNER)
+        tol = check_float(self.tol, "tol", low=0.0, owner=_OWNER)
+        if n_cells > X.shape[0]:
+            raise ValueError(
+                f"The 'n_cells' parameter of {_OWNER} must not exceed the number of samples "
+                f"({X.shape[0]}). Got {n_cells} instead."
+            )
+        mask = _categorical_mask(self.categorical, X.shape[1])
+        if mask.any() and not isinstance(self.init, str):
+            raise ValueError(
+                f"The 'init' parameter of {_OWNER} must be 'k-means++' or 'random' when "
+                "'categorical' columns are given."
+            )
+        gen = as_generator(self.rng)
+        tol_abs = tol * float(np.mean(np.var(X, axis=0)))
+        self.n_features_in_ = X.shape[1]
+        self._categorical_mask = mask
+        if not mask.any():
+            centers, assignment = self._seed(X, n_cells, gen)
+            centers, labels, inertia, n_iter, path = _lloyd(
+                X, centers, max_iter, tol_abs, assignment
+            )
+            self.cluster_centers_ = centers
+            self.labels_ = labels
+            self.inertia_ = inertia
+            self.n_iter_ = n_iter
+            self.inertia_path_ = path
+            self._group_keys = np.zeros((1, 0))
+            self._group_offsets = np.array([0, n_cells], dtype=np.int64)
+            self._trees = [cKDTree(centers)]
+            return self
+        return self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen)
+
+    def _fit_categorical(self, X, n_cells, max_iter, tol_abs, mask, gen):
+        cont = ~mask
+        keys, inverse, sizes = np.unique(
+            X[:, mask], axis=0, return_inverse=True, return_counts=True
+        )
+        inverse = inverse.ravel()
+        if n_cells < keys.shape[0]:
+            raise ValueError(
+                f"The 'n_cells' parameter of {_OWNER} must be at least the number of distinct "
+                f"categorical combinations ({keys.shape[0]}). Got {n_cells} instead."
+            )
+        rows = [np.flatnonzero(inverse == g) for g in range(keys.shape[0])]
+        parts = [np.ascontiguousarray(X[r][:, cont]) for r in rows]
+        capacity = np.array([np.unique(p, axis=0).shape[0] for p in parts], dtype=np.int64)
+        if capacity.sum() < n_cells:
+            raise ValueError(
+                f"The 'n_cells' parameter of {_OWNER} must not exceed the number of distinct "
+                f"points ({int(capacity.sum())}). Got {n_cells} instead."
+            )
+        alloc = _allocate_cells(sizes.astype(np.float64), n_cells)
+        # A group with fewer distinct points than its share gives the surplus to the others.
+        alloc = np.minimum(alloc, capacity)
+        while alloc.sum() < n_cells:
+            room = np.flatnonzero(alloc < capacity)
+            alloc[room[np.argmax(sizes[room] / alloc[room])]] += 1
+        offsets = np.concatenate([[0], np.cumsum(alloc)]).astype(np.int64)
+        centers = np.empty((n_cells, X.shape[1]))
+        labels = np.empty(X.shape[0], dtype=np.int64)
+        inertia, n_iter_total, trees, path = 0.0, 0, [], None
+        for g, (r, part) in enumerate(zip(rows, parts, strict=True)):
+            if part.shape[1] == 0:
+                c = np.zeros((1, 0))
+                lab, inert, n_it, p = np.zeros(r.size, dtype=np.int64), 0.0, 0, np.zeros(1)
+            else:
+                seed, assignment = self._seed(part, int(alloc[g]), gen)
+                c, lab, inert, n_it, p = _lloyd(part, seed, max_iter, tol_abs, assignment)
+            sl = slice(offsets[g], offsets[g + 1])
+            block = centers[sl]
+            block[:, mask] = keys[g]
+            block[:, cont] = c
+            centers[sl] = block
+            labels[r] = lab + offsets[g]
+            inertia += inert
+            n_iter_total += n_it
+            trees.append(cKDTree(c) if part.shape[1] else None)
+            if g == int(np.argmax(sizes)):
+                path = p
+        self.cluster_centers_ = centers
+        self.labels_ = labels
+        self.inertia_ = float(inertia)
+        self.n_iter_ = n_iter_total
+        self.inertia_path_ = path
+        self._group_keys = keys
+        self._group_offsets = offsets
+        self._trees = trees
+        return self
+
+    def transform(self, X):
+        """Cell label (int64 in [0, n_cells)) of every row of ``X``: its nearest centre."""
+        if not hasattr(self, "cluster_centers_"):
+            raise NotFittedError(
+                f"This {_OWNER} instance is not fitted yet. Call 'fit' before 'transform'."
+            )
+        X = check_finite_2d(X, "X")
+        _check_columns(X, self.n_features_in_, _OWNER)
+        mask = self._categorical_mask
+        if not mask.any():
+            tree = self._trees[0] if self._trees else cKDTree(self.cluster_centers_)
+            return np.ascontiguousarray(tree.query(X, workers=-1)[1], dtype=np.int64)
+        labels = np.full(X.shape[0], -1, dtype=np.int64)
+        cat, cont = X[:, mask], X[:, ~mask]
+        for g, key in enumerate(self._group_keys):
+            rows = np.flatnonzero(np.all(cat == key, axis=1))
+            if rows.size == 0:
+                continue
+            tree = self._trees[g]
+            local = 0 if tree is None else tree.query(cont[rows], workers=-1)[1]
+            labels[rows] = self._group_offsets[g] + local
+        unseen = np.flatnonzero(labels < 0)
+        if unseen.size:
+            raise ValueError(
+                f"'X' row {int(unseen[0])} has categorical values "
+                f"{cat[unseen[0]].tolist()} not seen in fit ({unseen.size} such rows)."
+            )
+        return labels
+
+    def fit_transform(self, X, y=None):
+        """Fit to ``X`` and return the training labels (``labels_``)."""
+        return self.fit(X).labels_.copy()
+
+
+class GridDiscretizer(TransformerMixin, BaseEstimator):
+    """Uniform bins per dimension: the simple baseline to the Voronoi tessellation.
+
+    Parameters
+    ----------
+    n_bins : int or sequence of int, default=10
+        Bins per feature (one value for all, or one per feature).
+    bounds : None or array of shape (n_features, 2), default=None
+        Lower and upper edge per feature; by default the range of the training data. Values
+        outside fall into the first or last bin.
+
+    Attributes
+    ----------
+    n_cells_ : int
+        Number of grid cells, the product of the bins.
+    bin_edges_ : ndarray of shape (n_features, 2)
+        Lower and upper edge used per feature.
+    n_features_in_ : int
+        Number of columns seen in ``fit``.
+
+    Raises
+    ------
+    ValueError
+        NaN/inf in ``X``, bad ``n_bins`` or ``bounds``, more than 2**62 cells, wrong columns.
+    NotFittedError
+        ``transform`` before ``fit``.
+
+    Notes
+    -----
+    The label is the row-major (C order) index of the bin tuple, int64 in [0, n_cells_). The
+    number of cells grows as n_bins ** n_features, most of them empty in more than a few
+    dimensions; labels need not be contiguous. Cost O(n_samples x n_features).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import infocontrol as ic
+    >>> grid = ic.GridDiscretizer(n_bins=2, bounds=[[0, 1], [0, 1]])
+    >>> grid.fit_transform(np.array([[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])).tolist()
+    [0, 1, 2, 3]
+    """
+
+    def __init__(self, n_bins=10, *, bounds=None):
+        self.n_bins = n_bins
+        self.bounds = bounds
+
+    def fit(self, X, y=None):
+        """Fix the bin edges from ``bounds`` or from the range of ``X``; ``y`` is ignored."""
+        X = check_finite_2d(X, "X")
+        n_features = X.shape[1]
+        if isinstance(self.n_bins, numbers.Integral) and not isinstance(self.n_bins, bool):
+            bins = np.full(n_features, check_int(self.n_bins, "n_bins", low=1, owner="Grid"))
+        else:
+            bins = np.asarray(self.n_bins)
+            if bins.shape != (n_features,) or not np.issubdtype(bins.dtype, np.integer):
+                raise ValueError(
+                    "The 'n_bins' parameter of GridDiscretizer must be an int or a sequence of "
+                    f"{n_features} ints. Got {self.n_bins!r} instead."
+                )
+            if bins.min() < 1:
+                raise ValueError(
+                    "The 'n_bins' parameter of GridDiscretizer must hold ints in the range "
+                    f"[1, inf). Got {bins.tolist()} instead."
+                )
+        if float(np.prod(bins.astype(np.float64))) > 2.0**62:
+            raise ValueError(
+                "The 'n_bins' parameter of GridDiscretizer gives more than 2**62 cells; "
+                "use fewer bins or the VoronoiDiscretizer."
+            )
+        if self.bounds is None:
+            edges = np.column_stack([X.min(axis=0), X.max(axis=0)])
+        else:
+            edges = np.asarray(self.bounds, dtype=np.float64)
+            if edges.shape != (n_features, 2) or not np.all(np.isfinite(edges)):
+                raise ValueError(
+                    "The 'bounds' parameter of GridDiscretizer must be a finite array of shape "
+                    f"(n_features, 2) = ({n_features}, 2). Got {self.bounds!r} instead."
+                )
+            if np.any(edges[:, 1] < edges[:, 0]):
+                raise ValueError(
+                    "The 'bounds' parameter of GridDiscretizer must have lower <= upper edges."
+                )
+        self.bin_edges_ = edges
+        self.n_bins_ = bins.astype(np.int64)
+        self.n_cells_ = int(np.prod(self.n_bins_))
+        self.n_features_in_ = n_features
+        return self
+
+    def transform(self, X):
+        """Row-major grid-cell index (int64) of every row of ``X``."""
+        if not hasattr(self, "bin_edges_"):
+            raise NotFittedError(
+                "This GridDiscretizer instance is not fitted yet. Call 'fit' before 'transform'."
+            )
+        X = check_finite_2d(X, "X")
+        _check_columns(X, self.n_features_in_, "GridDiscretizer")
+        lo, hi = self.bin_edges_[:, 0], self.bin_edges_[:, 1]
+        width = np.where(hi > lo, hi - lo, 1.0)
+        idx = np.floor((X - lo) / width * self.n_bins_).astype(np.int64)
+        np.clip(idx, 0, self.n_bins_ - 1, out=idx)
+        strides = np.concatenate([np.cumprod(self.n_bins_[::-1])[::-1][1:], [1]])
+        return np.ascontiguousarray(idx @ strides, dtype=np.int64)
