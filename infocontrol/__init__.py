@@ -43,7 +43,22 @@ __all__ += [
 
 # --- discretisation, sampling, experiments, ranking (discretize.py, sampling.py, ...) ----------
 from infocontrol.discretize import GridDiscretizer, VoronoiDiscretizer  # noqa: E402
+from infocontrol.experiments import TESSELLATIONS, measure_control, rank_action_sets  # noqa: E402
+from infocontrol.ranking import RankCorrelation, rank_correlation  # noqa: E402
+from infocontrol.results import UnitStore  # noqa: E402
+from infocontrol.sampling import Transitions, random_walk  # noqa: E402
 
-__all__ += ["GridDiscretizer", "VoronoiDiscretizer"]
+__all__ += [
+    "TESSELLATIONS",
+    "GridDiscretizer",
+    "RankCorrelation",
+    "Transitions",
+    "UnitStore",
+    "VoronoiDiscretizer",
+    "measure_control",
+    "random_walk",
+    "rank_action_sets",
+    "rank_correlation",
+]
 
 # --- learning lives in the subpackage infocontrol.learning ------------------------------------

@@ -1,0 +1,193 @@
+"""Collect (s, a, s') transitions from any Gymnasium environment with a Discrete action space."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from infocontrol._random import as_generator
+from infocontrol._validation import check_int
+
+__all__ = ["Transitions", "random_walk"]
+
+
+@dataclass(frozen=True)
+class Transitions:
+    """Transitions collected by :func:`random_walk`, one row per step.
+
+    Attributes
+    ----------
+    observations : ndarray of shape (n_transitions, n_features), float64
+        Flattened observation before each step.
+    actions : ndarray of shape (n_transitions,), int64
+        Action index in [0, n_actions) (``action_space.start`` subtracted).
+    next_observations : ndarray of shape (n_transitions, n_features), float64
+        Observation returned by the step (at an episode's end: its final observation, before
+        the reset).
+    terminated, truncated : ndarray of shape (n_transitions,), bool
+        Gymnasium's episode-end flags of each step.
+    rewards : ndarray of shape (n_transitions,), float64
+        Reward of each step.
+    episodes : ndarray of shape (n_transitions,), int64
+        Episode index of each step (0, 1, ...).
+    n_actions : int
+        Size of the Discrete action space.
+    """
+
+    observations: np.ndarray
+    actions: np.ndarray
+    next_observations: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    rewards: np.ndarray
+    episodes: np.ndarray
+    n_actions: int
+
+    def __len__(self) -> int:
+        return int(self.actions.shape[0])
+
+    @property
+    def n_episodes(self) -> int:
+        """Number of episodes begun (the last one may be unfinished)."""
+        return int(self.episodes[-1]) + 1 if len(self) else 0
+
+
+def _discrete_size(env) -> tuple[int, int]:
+    from gymnasium.spaces import Discrete
+
+    space = getattr(env, "action_space", None)
+    if not isinstance(space, Discrete):
+        raise TypeError(
+            "'env' must have a gymnasium.spaces.Discrete action space; got "
+            f"{type(space).__name__ if space is not None else 'no action_space'} "
+            f"({space!r}). Wrap continuous actions in a discrete set first."
+        )
+    return int(space.n), int(space.start)
+
+
+def _check_policy(policy, n_actions: int) -> np.ndarray | None:
+    if policy is None:
+        return None
+    p = np.asarray(policy, dtype=np.float64)
+    if p.shape != (n_actions,):
+        raise ValueError(
+            f"'policy' must be a probability vector of length n_actions={n_actions}; got shape "
+            f"{p.shape}."
+        )
+    if not np.all(np.isfinite(p)) or np.any(p < 0):
+        raise ValueError("'policy' must hold finite, non-negative probabilities.")
+    if not np.isclose(p.sum(), 1.0, rtol=0, atol=1e-9):
+        raise ValueError(f"'policy' must sum to 1; it sums to {p.sum()!r}.")
+    return p / p.sum()
+
+
+def _flat(obs, step: int) -> np.ndarray:
+    try:
+        arr = np.asarray(obs, dtype=np.float64).ravel()
+    except (TypeError, ValueError) as err:
+        raise TypeError(
+            f"The environment returned an observation that is not numeric at step {step}: "
+            f"{obs!r}. Flatten dict/tuple observations with gymnasium.wrappers.FlattenObservation."
+        ) from err
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(
+            f"The environment returned a NaN or infinite observation at step {step}: {arr}."
+        )
+    return arr
+
+
+def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) -> Transitions:
+    """Walk a Gymnasium environment with random actions and record every transition.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        Any environment with the Gymnasium ``reset``/``step`` contract and a ``Discrete``
+        action space. Observations are flattened to float64 vectors.
+    n_transitions : int
+        Number of (s, a, s') transitions to record (steps, over as many episodes as needed).
+    policy : array_like of shape (n_actions,), optional
+        Probability of each action at every step; uniform by default.
+    rng : None, int, SeedSequence or Generator, optional
+        Draws the actions and the seed of the first ``reset`` (later resets continue the
+        environment's own generator, as Gymnasium intends), so a seed fixes the whole walk.
+    progress : bool, default=False
+        Show a tqdm progress bar over the steps.
+
+    Returns
+    -------
+    Transitions
+        ``observations``, ``actions``, ``next_observations``, ``terminated``, ``truncated``,
+        plus ``rewards`` and ``episodes``.
+
+    Raises
+    ------
+    TypeError
+        A non-Discrete action space, or non-numeric observations.
+    ValueError
+        NaN or infinite observations (naming the step), a bad ``n_transitions`` or ``policy``.
+
+    Notes
+    -----
+    The environment is reset whenever a step terminates or truncates; the transition into the
+    final state is kept (its ``next_observations`` row is the final observation). Cost: one
+    ``env.step`` per transition plus O(n_features) copying; memory 2 x n_transitions x
+    n_features float64. The environment is not closed.
+
+    Examples
+    --------
+    >>> import gymnasium as gym
+    >>> import infocontrol as ic
+    >>> tr = ic.random_walk(gym.make("CartPole-v1"), 500, rng=0)
+    >>> tr.observations.shape, tr.actions.dtype.name, len(tr)
+    ((500, 4), 'int64', 500)
+    >>> bool(tr.terminated.any())
+    True
+    """
+    n = check_int(n_transitions, "n_transitions", low=1)
+    n_actions, start = _discrete_size(env)
+    p = _check_policy(policy, n_actions)
+    gen = as_generator(rng)
+    reset_seed = int(gen.integers(2**32))
+    actions = gen.choice(n_actions, size=n, p=p).astype(np.int64)
+
+    obs, _ = env.reset(seed=reset_seed)
+    obs = _flat(obs, 0)
+    observations = np.empty((n, obs.size))
+    next_observations = np.empty((n, obs.size))
+    terminated = np.zeros(n, dtype=bool)
+    truncated = np.zeros(n, dtype=bool)
+    rewards = np.zeros(n)
+    episodes = np.zeros(n, dtype=np.int64)
+    episode = 0
+    for t in tqdm(range(n), disable=not progress, desc="random walk", leave=False):
+        observations[t] = obs
+        nxt, reward, term, trunc, _ = env.step(start + int(actions[t]))
+        nxt = _flat(nxt, t + 1)
+        if nxt.size != obs.size:
+            raise ValueError(
+                f"The environment's observation changed size from {obs.size} to {nxt.size} at "
+                f"step {t + 1}."
+            )
+        next_observations[t] = nxt
+        rewards[t] = float(reward)
+        terminated[t] = bool(term)
+        truncated[t] = bool(trunc)
+        episodes[t] = episode
+        if term or trunc:
+            episode += 1
+            nxt, _ = env.reset()
+            nxt = _flat(nxt, t + 1)
+        obs = nxt
+    return Transitions(
+        observations=observations,
+        actions=actions,
+        next_observations=next_observations,
+        terminated=terminated,
+        truncated=truncated,
+        rewards=rewards,
+        episodes=episodes,
+        n_actions=n_actions,
+    )
