@@ -56,9 +56,24 @@ def test_hook_geometry():
     tip, corner, end = physics.hook_geometry.points
     assert math.dist(corner, end) == pytest.approx(1.45)  # outer length 1.5, centre line
     assert math.dist(corner, tip) == pytest.approx(0.45)
-    assert physics.config.hook_mass / physics.config.disc_mass == pytest.approx(
-        (1.5 * 0.1 + 0.4 * 0.1) / (math.pi * 0.15**2)
-    )
+    assert physics.config.disc_mass == pytest.approx(10.0 * math.pi * 0.15**2)
+    assert physics.config.hook_mass == physics.config.disc_mass  # hook_mass_ratio = 1
+
+
+def test_turn_friction_limits_the_hooks_spin():
+    turns = []
+    for friction in (0.0, 3.0):
+        physics = TablePhysics(PhysicsConfig(hook_turn_friction=friction))
+        physics.place((3.0, 3.0), (0.0, 0.0), 0.0)
+        end = physics.hook_geometry.points[2]
+        physics.push(HOOK, end, 0.0, physics.push_force)  # sideways at the long arm's end
+        x, y, angle = physics.hook_pose()
+        assert math.hypot(x, y) == pytest.approx(0.2, rel=1e-6)  # translation is viscous only
+        turns.append(angle)
+        physics.place((3.0, 3.0), (0.0, 0.0), 0.0)
+        physics.push(HOOK, end, -physics.push_force, 0.0)  # along the arm: little torque
+        assert abs(physics.hook_pose()[2]) < (0.05 if friction == 0 else 1e-12)
+    assert 0.0 < turns[1] < 0.7 * turns[0]
 
 
 def test_config_validation():

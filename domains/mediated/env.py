@@ -17,6 +17,7 @@ __all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "action_meaning"]
 SCENARIOS = ("single", "mediated", "mixed")
 N_ACTIONS = 17
 _DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
+_ONE_HOT = [[1.0 if i == k else 0.0 for i in range(5)] for k in range(5)]
 _BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
 
 
@@ -76,9 +77,10 @@ class MediatedInteractionEnv(gymnasium.Env):
     placement_clearance : float, default 0.02
         Minimum gap [m] between disc and hook at the start of an episode.
     dt, n_push, n_settle, linear_damping, push_distance, wall_half_size, disc_radius, hook_long, \
-hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterations
+hook_short, hook_thickness, density, hook_mass_ratio, hook_turn_friction, collision_slop, \
+solver_iterations
         The physics; see :class:`~domains.mediated.physics.PhysicsConfig` (defaults 0.05 s, 5, 5,
-        30 /s, 0.2 m, 4.0 m, 0.15 m, 1.5 m, 0.5 m, 0.1 m, 10 kg/m^2, None = the disc's, 0.005 m, 10).
+        30 /s, 0.2 m, 4.0 m, 0.15 m, 1.5 m, 0.5 m, 0.1 m, 10 kg/m^2, 1.0, 3.0 N m, 0.005 m, 10).
     fast_physics : bool, default True
         Call Chipmunk through pymunk's cffi handle (bit-identical to the public API, faster).
     render_mode : {None, "rgb_array"}
@@ -151,7 +153,8 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
         hook_short: float = 0.5,
         hook_thickness: float = 0.1,
         density: float = 10.0,
-        hook_density: float | None = None,
+        hook_mass_ratio: float = 1.0,
+        hook_turn_friction: float = 3.0,
         collision_slop: float = 0.005,
         solver_iterations: int = 10,
         fast_physics: bool = True,
@@ -211,7 +214,8 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
             hook_short=hook_short,
             hook_thickness=hook_thickness,
             density=density,
-            hook_density=hook_density,
+            hook_mass_ratio=hook_mass_ratio,
+            hook_turn_friction=hook_turn_friction,
             collision_slop=collision_slop,
             iterations=solver_iterations,
         )
@@ -227,6 +231,8 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
                 f"({wall_half_size}). Got mediated_band={mediated_band!r}."
             )
         self.physics = TablePhysics(config, fast=fast_physics)
+        self._reach2 = self.interaction_radius**2
+        self._goal2 = self.goal_radius**2
         geometry = self.physics.hook_geometry
         self._hook_local = geometry.points  # H, K, E in the hook's body frame
         self._pick_local = ((0.0, 0.0), (0.0, 0.0)) + geometry.points
@@ -257,11 +263,17 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
         return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
 
     def _read_state(self):
-        physics = self.physics
-        disc = physics.disc_position()
-        hx, hy, angle = physics.hook_pose()
-        tip, corner, end = self._hook_points(hx, hy, angle)
-        self._state = (disc, tip, corner, end, (hx, hy), angle)
+        dx, dy, hx, hy, angle = self.physics.read()
+        c, s = math.cos(angle), math.sin(angle)
+        (tx, ty), (kx, ky), (ex, ey) = self._hook_local
+        self._state = (
+            (dx, dy),
+            (hx + c * tx - s * ty, hy + s * tx + c * ty),
+            (hx + c * kx - s * ky, hy + s * kx + c * ky),
+            (hx + c * ex - s * ey, hy + s * ex + c * ey),
+            (hx, hy),
+            angle,
+        )
 
     def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
         c, s = math.cos(angle), math.sin(angle)
@@ -370,7 +382,7 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
             k = 1 + (a - 1) // 4
             disc, tip, corner, end, centroid, angle = self._state
             target = (disc, disc, tip, corner, end)[k]
-            if target[0] * target[0] + target[1] * target[1] <= self.interaction_radius**2:
+            if target[0] * target[0] + target[1] * target[1] <= self._reach2:
                 pick = k
                 points = salient_points(disc, tip, corner, end, centroid, k)
                 body_angle = self.physics.disc_angle() if k == 1 else angle
@@ -390,7 +402,7 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
         self._pick = pick
         self._steps += 1
         dx, dy = self._state[0]
-        success = dx * dx + dy * dy <= self.goal_radius**2
+        success = dx * dx + dy * dy <= self._goal2
         truncated = not success and self._steps >= self.max_steps
         reward = self.goal_reward if success else 0.0
         return self._observation(), reward, success, truncated, self._info(a, noise, success)
@@ -398,7 +410,6 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
     def _observation(self):
         (dx, dy), (hx, hy), (kx, ky), (ex, ey), _, _ = self._state
         hypot = math.hypot
-        pick = self._pick
         values = [
             hypot(hx - dx, hy - dy),
             hypot(kx - dx, ky - dy),
@@ -406,21 +417,18 @@ hook_short, hook_thickness, density, hook_density, collision_slop, solver_iterat
             hypot(hx, hy),
             hypot(kx, ky),
             hypot(ex, ey),
-            1.0 if pick == 0 else 0.0,
-            1.0 if pick == 1 else 0.0,
-            1.0 if pick == 2 else 0.0,
-            1.0 if pick == 3 else 0.0,
-            1.0 if pick == 4 else 0.0,
-        ]
+        ] + _ONE_HOT[self._pick]
         if self.include_goal_distance:
             values.append(hypot(dx, dy))
         return np.array(values)
 
     def _info(self, executed, noise, success):
         disc, tip, corner, end, _, angle = self._state
+        # One allocation, two views: cheaper than two arrays on the hot path.
+        points = np.array((disc, tip, corner, end))
         return {
-            "disc_position": np.array(disc),
-            "hook_points": np.array((tip, corner, end)),
+            "disc_position": points[0],
+            "hook_points": points[1:],
             "hook_angle": angle,
             "pick": PICKS[self._pick],
             "executed_action": executed,

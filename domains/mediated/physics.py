@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import pymunk
 
 try:  # the same C functions as pymunk's public methods, without the wrapper overhead
+    from pymunk._chipmunk_cffi import ffi as _ffi
     from pymunk._chipmunk_cffi import lib as _lib
 
     _FAST = all(
@@ -41,7 +42,7 @@ try:  # the same C functions as pymunk's public methods, without the wrapper ove
         )
     )
 except ImportError:  # pragma: no cover - depends on the installed pymunk
-    _lib = None
+    _lib = _ffi = None
     _FAST = False
 
 __all__ = ["PhysicsConfig", "TablePhysics", "DISC", "HOOK"]
@@ -82,10 +83,13 @@ class PhysicsConfig:
     density : float
         Areal density of the disc [kg/m^2]. Only mass ratios matter: the force is calibrated on
         the disc.
-    hook_density : float or None
-        Areal density of the hook [kg/m^2]; None (default): the disc's, one material, so the
-        hook (2.7 times the disc's area) is 2.7 times heavier and rotates 15 degrees, not 42,
-        when pushed sideways at its end (a lighter hook sweeps too far per substep).
+    hook_mass_ratio : float
+        Hook mass over disc mass (mass spread uniformly over the L).
+    hook_turn_friction : float
+        Coulomb table friction against the hook's rotation [N m]: a pymunk ``GearJoint`` to the
+        static body with ``max_bias = 0`` whose ``max_force`` is this torque (pymunk's tank
+        example). It adds to the viscous friction, so that a slender hook does not spin far when
+        pushed at an end, and a push nearly through its centre of mass does not turn it at all.
     collision_slop : float
         Allowed overlap [m] (pymunk's default 0.1 is far too large for these sizes).
     iterations : int
@@ -104,7 +108,8 @@ class PhysicsConfig:
     hook_short: float = 0.5
     hook_thickness: float = 0.1
     density: float = 10.0
-    hook_density: float | None = None
+    hook_mass_ratio: float = 1.0
+    hook_turn_friction: float = 3.0
     collision_slop: float = 0.005
     iterations: int = 10
 
@@ -116,10 +121,7 @@ class PhysicsConfig:
     @property
     def hook_mass(self) -> float:
         """Hook mass [kg]."""
-        t = self.hook_thickness
-        density = self.density if self.hook_density is None else self.hook_density
-        area = self.hook_long * t + (self.hook_short - t) * t
-        return density * area
+        return self.hook_mass_ratio * self.disc_mass
 
     def __post_init__(self):
         positive = (
@@ -133,6 +135,7 @@ class PhysicsConfig:
             "hook_short",
             "hook_thickness",
             "density",
+            "hook_mass_ratio",
         )
         for name in positive:
             value = getattr(self, name)
@@ -146,12 +149,10 @@ class PhysicsConfig:
                     f"The '{name}' parameter of PhysicsConfig must be a float in the range "
                     f"(0, inf). Got {value!r} instead."
                 )
-        if self.hook_density is not None and not (
-            isinstance(self.hook_density, int | float) and self.hook_density > 0
-        ):
+        if not (isinstance(self.hook_turn_friction, int | float) and self.hook_turn_friction >= 0):
             raise ValueError(
-                "The 'hook_density' parameter of PhysicsConfig must be None or a float in the "
-                f"range (0, inf). Got {self.hook_density!r} instead."
+                "The 'hook_turn_friction' parameter of PhysicsConfig must be a float in the "
+                f"range [0, inf). Got {self.hook_turn_friction!r} instead."
             )
         for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1)):
             value = getattr(self, name)
@@ -282,6 +283,11 @@ class TablePhysics:
             body.position = hook_xy
             boxes = [pymunk.Poly(body, box, radius=0.0) for box in self.hook_geometry.boxes]
             space.add(body, *boxes)
+            if cfg.hook_turn_friction > 0:
+                turn = pymunk.GearJoint(static, body, 0.0, 1.0)
+                turn.max_bias = 0.0  # friction only resists motion, never corrects position
+                turn.max_force = cfg.hook_turn_friction
+                space.add(turn)
             bodies.append(body)
             shapes.extend(boxes)
         return space, bodies, shapes
@@ -315,12 +321,14 @@ class TablePhysics:
             step, apply, to_world = (
                 _lib.cpSpaceStep,
                 _lib.cpBodyApplyForceAtWorldPoint,
-                (_lib.cpBodyLocalToWorld),
+                _lib.cpBodyLocalToWorld,
             )
-            force = (fx, fy)
+            # cffi structs made once: cheaper to pass than tuples converted on every call.
+            vect = _ffi.new("cpVect[2]", [(fx, fy), tuple(local_point)])
+            force, point = vect[0], vect[1]
             # Forces are cleared by every step, so the push is re-applied each substep.
             for _ in range(cfg.n_push):
-                apply(handle, force, to_world(handle, local_point))
+                apply(handle, force, to_world(handle, point))
                 step(space, dt)
             for _ in range(cfg.n_settle):
                 step(space, dt)
@@ -338,6 +346,18 @@ class TablePhysics:
         self._run(self.bodies[body_index], local_point, fx, fy)
 
     # -- reading --------------------------------------------------------------------------
+    def read(self) -> tuple[float, float, float, float, float]:
+        """Disc centre, hook centre of mass and hook angle in one call: (dx, dy, hx, hy, angle)."""
+        if self.fast:
+            disc, hook = self._handles
+            get = _lib.cpBodyGetPosition
+            d = get(disc)
+            h = get(hook)
+            return d.x, d.y, h.x, h.y, _lib.cpBodyGetAngle(hook)
+        disc, hook = self.bodies
+        d, h = disc.position, hook.position
+        return d.x, d.y, h.x, h.y, hook.angle
+
     def disc_position(self) -> tuple[float, float]:
         """Disc centre D [m]."""
         if self.fast:

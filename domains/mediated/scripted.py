@@ -50,8 +50,15 @@ class ScriptedController:
     True
     """
 
-    def __init__(self, env):
+    def __init__(self, env, *, depth: int = 4, beam: int = 16):
         env = env.unwrapped
+        self.depth = int(depth)
+        self.beam = int(beam)
+        # Pose targets [m]: the gap between disc and short arm, and the long arm's distance from
+        # the line through the goal and the disc when hooked and while passing the disc.
+        self.clearance = 0.1
+        self.hooked_offset = 0.25
+        self.staging_offset = 0.85
         self.env = env
         self.frame = env.frame
         self.reach = env.interaction_radius
@@ -123,17 +130,17 @@ class ScriptedController:
         rx, ry = disc[0] - corner[0], disc[1] - corner[1]
         along, side = rx * ax + ry * ay, rx * bx + ry * by
         pulling = ax * -ux + ay * -uy > 0.7  # E points to the goal
-        if (
-            pulling
-            and self.t / 2 <= along <= self.t / 2 + 3 * self.r
-            and 0.0 <= side <= self.arm_short + 0.05
-        ):
-            return 10.0 + 5.0 * (d - self.reach)
+        if min(math.hypot(*p) for p in (tip, corner, end)) > self.reach:
+            return 1e6
+        caught = self.t / 2 + self.r - 0.03 <= side <= self.arm_short - 0.05
+        if pulling and caught and 0.0 <= along <= self.arm_long / 2:
+            # Hooked: pull the short arm up to the disc, then the disc into reach.
+            return 10.0 + 5.0 * (d - self.reach) + 0.5 * along
         # Target poses: long arm radial (E towards the goal), short arm across the disc's line.
         wx, wy = uy, -ux  # the direction the short arm points when K -> E is -u
-        margin = self.r + self.t / 2 + 0.1
+        margin = self.r + self.t / 2 + self.clearance
         beyond = (corner[0] * ux + corner[1] * uy) - d
-        lateral = 0.25 if beyond >= margin - 0.08 else 0.85
+        lateral = self.hooked_offset if beyond >= margin - 0.08 else self.staging_offset
         kx = disc[0] + margin * ux - lateral * wx
         ky = disc[1] + margin * uy - lateral * wy
         targets = (
@@ -146,9 +153,11 @@ class ScriptedController:
             for p, q in zip((tip, corner, end), targets, strict=True)
         )
         stage = 20.0 if lateral < 0.5 else 40.0
-        # Losing every hook point out of reach is fatal.
+        # Losing every hook point out of reach is fatal: nothing could be picked again.
         nearest = min(math.hypot(*p) for p in (tip, corner, end))
-        return stage + error + 50.0 * max(0.0, nearest - self.reach + 0.1) + (d - self.reach)
+        if nearest > self.reach:
+            return 1e6
+        return stage + error + 50.0 * max(0.0, nearest - self.reach + 0.05) + (d - self.reach)
 
     def act(self, info) -> int:
         """The action to take in the configuration described by ``info``."""
@@ -158,19 +167,33 @@ class ScriptedController:
         lx, ly = self.local[1]
         c, s = math.cos(angle), math.sin(angle)
         state = (disc, (kx - (c * lx - s * ly), ky - (s * lx + c * ly), angle))
-        best_action, best_cost = 0, self._cost(state)
+        # Beam search: every first action, then the `beam` cheapest descendants per level; a
+        # first action is worth the cheapest configuration reachable through it.
+        here = self._cost(state)
+        frontier = []
         for first in range(1, 17):
             after = self._simulate(state, first)
-            if after is None:
-                continue
-            cost = self._cost(after)
-            for second in range(1, 17):
-                later = self._simulate(after, second)
-                if later is not None:
-                    cost = min(cost, self._cost(later))
-            if cost < best_cost - 1e-9:
-                best_action, best_cost = first, cost
-        return best_action
+            if after is not None:
+                frontier.append((self._cost(after), first, after))
+        best = {first: cost for cost, first, _ in frontier}
+        for _ in range(self.depth - 1):
+            frontier.sort(key=lambda node: node[0])
+            children = []
+            for _, first, node in frontier[: self.beam]:
+                for action in range(1, 17):
+                    child = self._simulate(node, action)
+                    if child is not None:
+                        cost = self._cost(child)
+                        children.append((cost, first, child))
+                        if cost < best[first]:
+                            best[first] = cost
+            frontier = children
+            if min(best.values(), default=here) < here - 0.05:
+                break  # a clear improvement is in sight: no need to look deeper
+        if not best:
+            return 0
+        first = min(best, key=lambda a: (best[a], a))
+        return first if best[first] < here - 1e-9 else 0
 
 
 def run_episode(env, controller, *, seed=None, scenario=None):
