@@ -9,11 +9,13 @@ the public ``agent.update``; "numpy" is a vectorised dense implementation of the
 
 Goal (issue 5): <= 10 us per step with 200 RBF centres in 11 dimensions and 17 actions.
 
-Run: python benchmarks/bench_learning.py   (~20 s)
+Run: python benchmarks/bench_learning.py   (~30 s; absolute times move with the machine's load,
+the ratios much less)
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -134,10 +136,11 @@ def case(name, rep, phi, n_actions, n_fast=30_000, n_numpy=3_000):
     rewards = rng.normal(size=n_fast + 1)
     agent = QLambda(rep, n_actions, rng=1, **HYPER)
     drive(agent, obs[:300], rewards, agent._step)  # compile / warm up
-    fast = min(drive(agent, obs, rewards, agent._step) for _ in range(3))
-    public = drive(agent, obs[: n_fast // 3], rewards, None)
+    # The machine is shared: the minimum over repeats is the least disturbed measurement.
+    fast = min(drive(agent, obs, rewards, agent._step) for _ in range(5))
+    public = min(drive(agent, obs[: n_fast // 3], rewards, None) for _ in range(3))
     peer = NumpyQLambda(phi, rep.n_features, n_actions, rng=1)
-    slow = drive(peer, obs[:n_numpy], rewards, None)
+    slow = min(drive(peer, obs[:n_numpy], rewards, None) for _ in range(3))
     print(f"{name:<44} {rep.n_features:>6} {fast:>8.2f} {public:>8.2f} {slow:>8.1f} "
           f"{slow / fast:>7.1f}x")  # fmt: skip
     return fast
@@ -160,7 +163,9 @@ def main():
     rep = TileCoding(low11[:6], high11[:6], n_tilings=8, tiles_per_dim=3)
     case("TileCoding 8 x 3^6 (4^6 tiles), 6 dims (17)", rep, numpy_tiles(rep), N_ACTIONS)
     verdict = "meets" if goal <= 10.0 else "MISSES"
-    print(f"goal <= 10 us/step (RBF 200 x 11 dims, 17 actions): {goal:.2f} us -> {verdict}")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"goal <= 10 us/step (RBF 200 x 11 dims, 17 actions): {goal:.2f} us -> {verdict} "
+          f"(1-min load average {load:.1f} on {os.cpu_count()} cores)")  # fmt: skip
 
 
 if __name__ == "__main__":

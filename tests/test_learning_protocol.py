@@ -150,3 +150,15 @@ def test_bad_input():
         run_learning(ChainEnv(), agent, **{**kw, "total_steps": 0})
     with pytest.raises(ValueError, match="'eval_episodes'"):
         run_learning(ChainEnv(), agent, **{**kw, "eval_episodes": 0})
+
+
+class NanRewardChain(ChainEnv):
+    def step(self, action):
+        obs, _, term, trunc, info = super().step(action)
+        return obs, float("nan"), term, trunc, info
+
+
+def test_a_nan_reward_from_the_environment_is_reported():
+    with pytest.raises(ValueError, match="reward.*finite"):
+        run_learning(NanRewardChain(), make_agent(), total_steps=10, n_checkpoints=1,
+                     eval_episodes=1, rng=0, progress=False)  # fmt: skip

@@ -55,8 +55,10 @@ def rbf_features(
     for j in range(cont_cols.shape[0]):
         col = cont_cols[j]
         x = _clip(obs[col], low[col], high[col])
+        mu = centers_t[j]
+        inv = inv_widths_t[j]
         for c in range(n_centers):
-            z = (x - centers_t[j, c]) * inv_widths_t[j, c]
+            z = (x - mu[c]) * inv[c]
             out_val[c] += z * z
     total = 0.0
     for c in range(n_centers):

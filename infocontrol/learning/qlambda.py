@@ -424,6 +424,8 @@ class QLambda:
                 "QLambda.update was called outside an episode; call reset(observation) first "
                 "(and again after every update that returned -1)."
             )
+        if code == _kq.ERR_REWARD:
+            raise ValueError("The reward passed to QLambda must be finite (got NaN or inf).")
         if code == _kq.ERR_DIVERGED:
             raise FloatingPointError(
                 "Q(lambda) diverged: the TD error is not finite. Lower the step size (with "
