@@ -47,7 +47,7 @@ def test_checkpoints_are_at_step_zero_and_every_total_over_n_steps():
 
 
 def test_uneven_division_rounds_checkpoints():
-    ds = run_learning(lambda: ChainEnv(N_STATES), make_agent(), total_steps=100,
+    ds = run_learning(ChainEnv, make_agent(), total_steps=100,
                       n_checkpoints=3, eval_episodes=1, rng=0, progress=False)  # fmt: skip
     assert ds["step"].values.tolist() == [0, 33, 67, 100]
 
@@ -82,6 +82,7 @@ def test_evaluation_does_not_change_the_learner():
     before = {k: getattr(agent, k).copy() for k in kept}
     rng_state = agent._rng.bit_generator.state
     _evaluate(agent, ChainEnv(N_STATES), 5, np.random.SeedSequence(3), None)
+    _evaluate(agent, ChainEnv(N_STATES), 5, np.random.SeedSequence(4), 2)
     for key, value in before.items():
         np.testing.assert_array_equal(getattr(agent, key), value, err_msg=key)
     assert agent._rng.bit_generator.state == rng_state
@@ -94,9 +95,11 @@ def test_learning_shows_in_the_checkpoints_and_the_dataset_is_complete(tmp_path)
     # The learned greedy policy walks right from anywhere: success, return 1, <= 5 steps.
     assert float(ds["success_rate"][-1]) == 1.0
     assert float(ds["mean_return"][-1]) == 1.0
+    assert float(ds["std_return"][-1]) == 0.0
+    assert float(ds["std_return"][0]) >= 0.0
     assert float(ds["mean_episode_length"][-1]) <= N_STATES
     assert set(ds.dims) == {"checkpoint", "episode"}
-    for name in ("mean_return", "success_rate", "mean_episode_length"):
+    for name in ("mean_return", "std_return", "success_rate", "mean_episode_length"):
         assert ds[name].dims == ("checkpoint",)
     for name in ("episode_return", "episode_length", "episode_end_step", "episode_terminated"):
         assert ds[name].dims == ("episode",)

@@ -1,22 +1,29 @@
 """Linear Q(lambda) with sparse eligibility traces: one numba call per environment step.
 
-State lives in preallocated arrays owned by ``infocontrol.learning.QLambda``:
+All state lives in two preallocated buffers owned by ``infocontrol.learning.QLambda`` -- one
+float64 (``fbuf``), one int64 (``ibuf``) -- because each array argument of a Python -> numba call
+costs ~0.1-0.2 us to unbox, which with ~25 separate arrays was half the step. The header of
+``ibuf`` (``H_*`` slots) holds the offsets of the regions:
 
-- ``theta``, ``trace``: float64 ``[n_features * n_actions]``, feature-major (entry
-  ``i * n_actions + a`` is ``w[a, i]``), so Q(s, .) for all actions is one pass over the active
-  features whose inner loop over actions vectorises without reordering any sum.
+- ``theta``, ``trace``: ``[n_features * n_actions]``, feature-major (entry ``i * n_actions + a``
+  is ``w[a, i]``), so Q(s, .) for all actions is one pass over the active features whose inner
+  loop over actions vectorises without reordering any sum.
 - ``tlist``/``tmark``: the positions of ``trace`` that are non-zero since the traces were last
-  cleared (a list plus a membership mark), so decay, update and reset cost O(touched entries),
-  never O(n_actions * n_features) unless every entry was touched.
+  cleared (a list plus a membership mark), so decay, update and clearing cost O(touched
+  entries); past a third of the table a contiguous sweep takes over (same arithmetic).
 - ``cur_idx``/``cur_val``: the active features of the current state s; ``nxt_*`` a scratch
   buffer for s' (also used by ``act``/``q`` so those never disturb an episode).
-- ``istate``/``fstate``: integer and float scalars, layout below.
-- ``uniforms``/``upos``: pre-drawn U[0, 1) numbers and a cursor; the kernels own no randomness.
+- ``istate``/``fstate``: integer and float scalars (``I_*``, ``F_*`` below).
+- ``uniforms`` and the cursor ``ibuf[H_UPOS]``: pre-drawn U[0, 1) numbers (the Python side
+  refills them from the learner's Generator); act/q get three numbers of their own. The
+  kernels own no randomness.
+- the representation's packed parameters (``infocontrol._kernels.features``).
 
-The wrappers ``rbf_agent``, ``sparse_agent``, ``tile_agent`` compute the features of ``obs`` and
-then run one operation (``OP_*``). They return the chosen action (>= 0), ``-1`` when the
-transition ended the episode, or a negative error code that the Python wrapper turns into an
-exception. Validation of hyper-parameters happens in Python before any of this runs.
+``agent`` computes the features of ``obs`` and runs one operation (``OP_*``). It returns the
+chosen action (>= 0), ``-1`` when the transition ended the episode, or a negative error code
+that the Python wrapper turns into an exception. Hyper-parameters are validated in Python
+before any of this runs; the kernel itself checks only what the environment hands it at run
+time (observation length, finite observation and reward).
 """
 
 from __future__ import annotations

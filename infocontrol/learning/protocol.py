@@ -18,7 +18,7 @@ __all__ = ["run_learning"]
 
 def _make_envs(env):
     """(learning env, evaluation env); the evaluation env is a deep copy taken before any step."""
-    if callable(env) and not hasattr(env, "step"):
+    if isinstance(env, type) or (callable(env) and not hasattr(env, "step")):
         return env(), env(), "factory"
     if not hasattr(env, "step") or not hasattr(env, "reset"):
         raise TypeError(
@@ -77,7 +77,7 @@ def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
         returns[k] = total
         lengths[k] = steps
         success[k] = int(bool(info.get("is_success", terminated)))
-    return returns.mean(), success.mean(), lengths.mean()
+    return returns.mean(), returns.std(), success.mean(), lengths.mean()
 
 
 def run_learning(
@@ -130,7 +130,8 @@ def run_learning(
     xarray.Dataset
         Dim ``checkpoint`` (coords 0..n_checkpoints, plus ``step``): ``mean_return``,
         ``success_rate`` (fraction of evaluation episodes that terminated, or that reported
-        ``info["is_success"]`` if the environment does), ``mean_episode_length``.
+        ``info["is_success"]`` if the environment does), ``mean_episode_length``, and
+        ``std_return`` (over the evaluation episodes, for error bars: SEM = std / sqrt(n)).
         Dim ``episode`` (the completed learning episodes; the one cut by ``total_steps`` is
         left out): ``episode_return``, ``episode_length``, ``episode_end_step``,
         ``episode_terminated``. Attributes: ``config`` (JSON: the agent's and this protocol's
@@ -192,12 +193,13 @@ def run_learning(
 
     check_steps = [round(k * total_steps / n_checkpoints) for k in range(n_checkpoints + 1)]
     mean_return = np.zeros(n_checkpoints + 1)
+    std_return = np.zeros(n_checkpoints + 1)
     success_rate = np.zeros(n_checkpoints + 1)
     mean_length = np.zeros(n_checkpoints + 1)
     ep_return, ep_length, ep_end, ep_term = [], [], [], []
 
     def evaluate(k):
-        mean_return[k], success_rate[k], mean_length[k] = _evaluate(
+        mean_return[k], std_return[k], success_rate[k], mean_length[k] = _evaluate(
             agent, eval_env, eval_episodes, eval_seqs[k], eval_max_episode_steps
         )
 
@@ -244,12 +246,12 @@ def run_learning(
         "env": str(getattr(getattr(learn_env, "spec", None), "id", type(learn_env).__name__)),
     }
     return _as_dataset(
-        check_steps, mean_return, success_rate, mean_length,
+        check_steps, mean_return, std_return, success_rate, mean_length,
         ep_return, ep_length, ep_end, ep_term, config, source,
     )  # fmt: skip
 
 
-def _as_dataset(check_steps, mean_return, success_rate, mean_length,
+def _as_dataset(check_steps, mean_return, std_return, success_rate, mean_length,
                 ep_return, ep_length, ep_end, ep_term, config, source):  # fmt: skip
     n_check = len(check_steps)
     n_ep = len(ep_return)
@@ -261,6 +263,8 @@ def _as_dataset(check_steps, mean_return, success_rate, mean_length,
         {
             "mean_return": var("checkpoint", mean_return, "reward",
                                "mean undiscounted return of the greedy policy", float),
+            "std_return": var("checkpoint", std_return, "reward",
+                              "standard deviation of the evaluation returns", float),
             "success_rate": var("checkpoint", success_rate, "1",
                                 "fraction of evaluation episodes that succeeded", float),
             "mean_episode_length": var("checkpoint", mean_length, "steps",
