@@ -31,9 +31,10 @@ import dataclasses
 import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
+import cloudpickle
 import numpy as np
 import xarray as xr
 
@@ -221,9 +222,11 @@ def make_env(cfg: dict, frame: str, scenario: str):
     from domains.mediated import MediatedInteractionEnv
 
     return MediatedInteractionEnv(
-        frame=frame, scenario=scenario, action_noise=cfg["action_noise"],
+        frame=frame,
+        scenario=scenario,
+        action_noise=cfg["action_noise"],
         max_steps=cfg["max_steps"],
-    )  # fmt: skip
+    )
 
 
 def _parse_estimate(name: str) -> tuple[str, str | None]:
@@ -258,9 +261,15 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
         for k, name in enumerate(cfg["estimates"]):
             est, corr = _parse_estimate(name)
             ci = ic.control_information(
-                s, w["act"], s_next, estimator=est, correction=corr, n_states=n_cells,
-                n_actions=17, rng=est_seed.spawn(len(cfg["estimates"]))[k],
-            )  # fmt: skip
+                s,
+                w["act"],
+                s_next,
+                estimator=est,
+                correction=corr,
+                n_states=n_cells,
+                n_actions=17,
+                rng=est_seed.spawn(len(cfg["estimates"]))[k],
+            )
             row[name] = ci.expected
             row["mean_samples_per_state"] = ci.mean_samples_per_state
             row["mean_samples_per_state_action"] = ci.mean_samples_per_state_action
@@ -289,22 +298,39 @@ def _mi_dataset(cfg, frames, run, rows, seconds) -> xr.Dataset:
     M = np.array([[r[e] for e in est] for r in rows])
     ds = xr.Dataset(
         {
-            "expected_mutual_information": (("frame", "estimate"), M, {
-                "units": "nats", "long_name": "expected mutual information M(S', A)"}),
-            "mean_samples_per_state": ("frame", [r["mean_samples_per_state"] for r in rows],
-                                       {"units": "1", "long_name": "samples per visited state"}),
+            "expected_mutual_information": (
+                ("frame", "estimate"),
+                M,
+                {"units": "nats", "long_name": "expected mutual information M(S', A)"},
+            ),
+            "mean_samples_per_state": (
+                "frame",
+                [r["mean_samples_per_state"] for r in rows],
+                {"units": "1", "long_name": "samples per visited state"},
+            ),
             "mean_samples_per_state_action": (
-                "frame", [r["mean_samples_per_state_action"] for r in rows],
-                {"units": "1", "long_name": "samples per visited (state, action) pair"}),
-            "n_states_visited": ("frame", np.array([r["n_states_visited"] for r in rows],
-                                                   dtype=np.int64),
-                                 {"units": "1", "long_name": "visited cells"}),
-            "empty_cell_fraction": ("frame", [r["empty_cell_fraction"] for r in rows],
-                                    {"units": "1", "long_name": "fraction of cells never visited"}),
-            "seconds": ((), seconds / len(frames), {"units": "s", "long_name": "wall time"}),
+                "frame",
+                [r["mean_samples_per_state_action"] for r in rows],
+                {"units": "1", "long_name": "samples per visited (state, action) pair"},
+            ),
+            "n_states_visited": (
+                "frame",
+                np.array([r["n_states_visited"] for r in rows], dtype=np.int64),
+                {"units": "1", "long_name": "visited cells"},
+            ),
+            "empty_cell_fraction": (
+                "frame",
+                [r["empty_cell_fraction"] for r in rows],
+                {"units": "1", "long_name": "fraction of cells never visited"},
+            ),
+            "seconds": (
+                "frame",
+                np.full(len(frames), seconds / len(frames)),
+                {"units": "s", "long_name": "compute time of the unit, per frame"},
+            ),
         },
         coords={"frame": list(frames), "estimate": est},
-    )  # fmt: skip
+    )
     return ds.expand_dims(run=[run])
 
 
@@ -317,29 +343,48 @@ def learning_unit(cfg: dict, frame: str, scenario: str, representation: str, run
     env = make_env(cfg, frame, scenario)
     low, high = env.observation_space.low, env.observation_space.high
     if representation == "rbf":
-        rep = RBF(low, high, n_centers=cfg["rbf_centers"], resolution=tuple(cfg["rbf_resolution"]),
-                  categorical=list(PICK_COLUMNS), rng=rep_seed)  # fmt: skip
+        rep = RBF(
+            low,
+            high,
+            n_centers=cfg["rbf_centers"],
+            resolution=tuple(cfg["rbf_resolution"]),
+            categorical=list(PICK_COLUMNS),
+            rng=rep_seed,
+        )
     elif representation == "fsr":
         rep = FixedSparse(low, high, bins=cfg["fsr_bins"], categorical=list(PICK_COLUMNS))
     else:
         raise ValueError(f"Unknown representation {representation!r}; expected 'rbf' or 'fsr'.")
-    step_size = cfg["step_size"] if cfg["step_size"] in ("boyan", "dabney") else float(
-        cfg["step_size"])  # fmt: skip
+    step_size = (
+        cfg["step_size"] if cfg["step_size"] in ("boyan", "dabney") else float(cfg["step_size"])
+    )
     agent = QLambda(
-        rep, env.action_space.n, lam=cfg["lam"], gamma=cfg["gamma"], epsilon=cfg["epsilon"],
-        step_size=step_size, traces=cfg["traces"], a0=cfg["a0"], boyan_n0=cfg["boyan_n0"],
+        rep,
+        env.action_space.n,
+        lam=cfg["lam"],
+        gamma=cfg["gamma"],
+        epsilon=cfg["epsilon"],
+        step_size=step_size,
+        traces=cfg["traces"],
+        a0=cfg["a0"],
+        boyan_n0=cfg["boyan_n0"],
         rng=agent_seed,
-    )  # fmt: skip
+    )
     ds = run_learning(
-        lambda: make_env(cfg, frame, scenario), agent, total_steps=cfg["learn_steps"],
-        n_checkpoints=cfg["n_checkpoints"], eval_episodes=cfg["eval_episodes"], rng=env_seed,
+        lambda: make_env(cfg, frame, scenario),
+        agent,
+        total_steps=cfg["learn_steps"],
+        n_checkpoints=cfg["n_checkpoints"],
+        eval_episodes=cfg["eval_episodes"],
+        rng=env_seed,
         progress=False,
-    )  # fmt: skip
+    )
     ds = ds[["mean_return", "success_rate", "mean_episode_length"]]
     ds["seconds"] = ((), time.perf_counter() - t0, {"units": "s", "long_name": "wall time"})
     ds.attrs = {}
-    return ds.expand_dims(frame=[frame], scenario=[scenario], representation=[representation],
-                          run=[run])  # fmt: skip
+    return ds.expand_dims(
+        frame=[frame], scenario=[scenario], representation=[representation], run=[run]
+    )
 
 
 def run_unit(unit: dict) -> xr.Dataset:
@@ -349,16 +394,40 @@ def run_unit(unit: dict) -> xr.Dataset:
     if unit["kind"] == "mi_shared":
         return mi_shared_unit(unit, unit["run"])
     if unit["kind"] == "learn":
-        return learning_unit(unit, unit["frame"], unit["scenario"], unit["representation"],
-                             unit["run"])  # fmt: skip
+        return learning_unit(
+            unit, unit["frame"], unit["scenario"], unit["representation"], unit["run"]
+        )
     raise ValueError(f"Unknown unit kind {unit['kind']!r}.")
 
 
-MI_KEYS = ("seed", "action_noise", "max_steps", "mi_transitions", "mi_cells", "mi_scenario",
-           "tessellation", "estimates")  # fmt: skip
-LEARN_KEYS = ("seed", "action_noise", "max_steps", "learn_steps", "n_checkpoints",
-              "eval_episodes", "lam", "gamma", "epsilon", "step_size", "a0", "boyan_n0",
-              "traces", "rbf_centers", "rbf_resolution", "fsr_bins")  # fmt: skip
+MI_KEYS = (
+    "seed",
+    "action_noise",
+    "max_steps",
+    "mi_transitions",
+    "mi_cells",
+    "mi_scenario",
+    "tessellation",
+    "estimates",
+)
+LEARN_KEYS = (
+    "seed",
+    "action_noise",
+    "max_steps",
+    "learn_steps",
+    "n_checkpoints",
+    "eval_episodes",
+    "lam",
+    "gamma",
+    "epsilon",
+    "step_size",
+    "a0",
+    "boyan_n0",
+    "traces",
+    "rbf_centers",
+    "rbf_resolution",
+    "fsr_bins",
+)
 
 
 def build_units(cfg: Config) -> list[dict]:
@@ -377,8 +446,16 @@ def build_units(cfg: Config) -> list[dict]:
         for frame in cfg.frames:
             for scenario in cfg.scenarios:
                 for rep in cfg.representations:
-                    units.append({"kind": "learn", "frame": frame, "scenario": scenario,
-                                  "representation": rep, "run": run, **learn_base})  # fmt: skip
+                    units.append(
+                        {
+                            "kind": "learn",
+                            "frame": frame,
+                            "scenario": scenario,
+                            "representation": rep,
+                            "run": run,
+                            **learn_base,
+                        }
+                    )
     return units
 
 
@@ -389,14 +466,19 @@ def assemble(cfg: Config, units: list[dict], results: list) -> tuple[xr.Dataset,
     """Combine finished unit datasets into the MI and learning datasets of the whole grid."""
     mi_parts = [ds for u, ds in zip(units, results, strict=True) if u["kind"] != "learn"]
     learn_parts = [ds for u, ds in zip(units, results, strict=True) if u["kind"] == "learn"]
-    mi = xr.combine_by_coords(mi_parts, combine_attrs="drop").sortby("run")
+    mi = xr.combine_by_coords(mi_parts, data_vars="all", combine_attrs="drop").sortby("run")
     mi = mi.reindex(frame=list(cfg.frames), estimate=list(cfg.estimates))
-    learn = xr.combine_by_coords(learn_parts, combine_attrs="drop").sortby("run")
-    learn = learn.reindex(frame=list(cfg.frames), scenario=list(cfg.scenarios),
-                          representation=list(cfg.representations))  # fmt: skip
-    attrs = {"config": json.dumps(science(cfg), sort_keys=True),
-             "reference": "Fleer & Ritter, ICANN 2017, doi:10.1007/978-3-319-68600-4_9",
-             "infocontrol_version": ic.__version__}  # fmt: skip
+    learn = xr.combine_by_coords(learn_parts, data_vars="all", combine_attrs="drop").sortby("run")
+    learn = learn.reindex(
+        frame=list(cfg.frames),
+        scenario=list(cfg.scenarios),
+        representation=list(cfg.representations),
+    )
+    attrs = {
+        "config": json.dumps(science(cfg), sort_keys=True),
+        "reference": "Fleer & Ritter, ICANN 2017, doi:10.1007/978-3-319-68600-4_9",
+        "infocontrol_version": ic.__version__,
+    }
     mi.attrs, learn.attrs = dict(attrs), dict(attrs)
     return mi, learn
 
@@ -430,8 +512,9 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
         {
             "r_global": R.mean("run").assign_attrs(long_name="R_global (mean over runs)"),
             "r_global_sem": _sem(R).assign_attrs(long_name="R_global SEM"),
-            "mutual_information": M.mean("run").assign_attrs(units="nats",
-                                                             long_name="M (mean over runs)"),
+            "mutual_information": M.mean("run").assign_attrs(
+                units="nats", long_name="M (mean over runs)"
+            ),
             "mutual_information_sem": _sem(M).assign_attrs(units="nats", long_name="M SEM"),
             "samples_per_state": mi["mean_samples_per_state"].mean("run"),
             "samples_per_state_action": mi["mean_samples_per_state_action"].mean("run"),
@@ -441,14 +524,20 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
     ds["r_global_rank"] = ("frame", _ranks(ds["r_global"].values))
     ds["mutual_information_rank"] = (
         ("frame", "estimate"),
-        np.stack([_ranks(ds["mutual_information"].sel(estimate=e).values)
-                  for e in ds.estimate.values], axis=1),
-    )  # fmt: skip
+        np.stack(
+            [_ranks(ds["mutual_information"].sel(estimate=e).values) for e in ds.estimate.values],
+            axis=1,
+        ),
+    )
     rho, tau, rho_lo, rho_hi, tau_lo, tau_hi, p = ([] for _ in range(7))
     seeds = unit_seed(cfg.seed, 2).spawn(len(ds.estimate))
     for k, e in enumerate(ds.estimate.values):
-        rc = ic.rank_correlation(ds["mutual_information"].sel(estimate=e).values,
-                                 ds["r_global"].values, n_bootstrap=n_bootstrap, rng=seeds[k])
+        rc = ic.rank_correlation(
+            ds["mutual_information"].sel(estimate=e).values,
+            ds["r_global"].values,
+            n_bootstrap=n_bootstrap,
+            rng=seeds[k],
+        )
         rho.append(rc.spearman)
         tau.append(rc.kendall)
         rho_lo.append(rc.spearman_ci[0])
@@ -456,9 +545,15 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
         tau_lo.append(rc.kendall_ci[0])
         tau_hi.append(rc.kendall_ci[1])
         p.append(rc.p_value)
-    for name, vals in [("spearman", rho), ("kendall", tau), ("spearman_ci_low", rho_lo),
-                       ("spearman_ci_high", rho_hi), ("kendall_ci_low", tau_lo),
-                       ("kendall_ci_high", tau_hi), ("p_value", p)]:  # fmt: skip
+    for name, vals in [
+        ("spearman", rho),
+        ("kendall", tau),
+        ("spearman_ci_low", rho_lo),
+        ("spearman_ci_high", rho_hi),
+        ("kendall_ci_low", tau_lo),
+        ("kendall_ci_high", tau_hi),
+        ("p_value", p),
+    ]:
         ds[name] = ("estimate", np.asarray(vals, dtype=float))
     ds.attrs = dict(mi.attrs)
     return ds
@@ -466,8 +561,10 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
 
 def _paper_ranks():
     frames = list(PAPER_TABLE1)
-    return (dict(zip(frames, _ranks([PAPER_TABLE1[f][0][0] for f in frames]), strict=True)),
-            dict(zip(frames, _ranks([PAPER_TABLE1[f][1][0] for f in frames]), strict=True)))
+    return (
+        dict(zip(frames, _ranks([PAPER_TABLE1[f][0][0] for f in frames]), strict=True)),
+        dict(zip(frames, _ranks([PAPER_TABLE1[f][1][0] for f in frames]), strict=True)),
+    )
 
 
 def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
@@ -476,19 +573,29 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
     paper_r_rank, paper_m_rank = _paper_ranks()
     order = np.argsort(-summary["r_global"].values, kind="stable")
     cfg = json.loads(summary.attrs["config"])
-    head = ["frame", "R_global (ours)", "rank", "R_global (paper)", "rank",
-            f"M {est[0]} (ours) [nats]", "rank", "M (paper) [nats]", "rank"]  # fmt: skip
+    head = [
+        "frame",
+        "R_global (ours)",
+        "rank",
+        "R_global (paper)",
+        "rank",
+        f"M {est[0]} (ours) [nats]",
+        "rank",
+        "M (paper) [nats]",
+        "rank",
+    ]
     lines = []
     if command:
         lines += [f"Produced by `{command}`.", ""]
+    r_max = 10 * len(cfg["scenarios"]) * len(cfg["representations"]) * cfg["n_checkpoints"]
     lines += [
         f"Scale: {cfg['mi_runs']} MI runs x {cfg['mi_transitions']:,} random-walk tuples, "
         f"{cfg['mi_cells']:,} Voronoi cells ({cfg['tessellation']} tessellation); "
         f"{cfg['learn_runs']} learning runs x {cfg['learn_steps']:,} steps, "
         f"{cfg['n_checkpoints']} checkpoints x {cfg['eval_episodes']} greedy episodes, "
         f"{len(cfg['scenarios'])} scenarios x {len(cfg['representations'])} representations. "
-        f"R_global is at most {10 * len(cfg['scenarios']) * len(cfg['representations']) * cfg['n_checkpoints']}"
-        f" here (paper: 1500). Errors are standard errors of the mean over runs.",
+        f"R_global is at most {r_max} here (paper: 1500). "
+        "Errors are standard errors of the mean over runs.",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),
@@ -499,29 +606,41 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
         lines.append(
             f"| {f} ({PAPER_FIGURE.get(f, '-')}) "
             f"| {summary.r_global.values[i]:.2f} ± {summary.r_global_sem.values[i]:.2f} "
-            f"| {summary.r_global_rank.values[i]} | {pr:.2f} ± {pr_e:.2f} | {paper_r_rank.get(f, '-')} "
+            f"| {summary.r_global_rank.values[i]} | {pr:.2f} ± {pr_e:.2f} "
+            f"| {paper_r_rank.get(f, '-')} "
             f"| {summary.mutual_information.values[i, 0]:.4f} ± "
             f"{summary.mutual_information_sem.values[i, 0]:.4f} "
             f"| {summary.mutual_information_rank.values[i, 0]} | {pm:.4f} ± {pm_e:.4f} "
             f"| {paper_m_rank.get(f, '-')} |"
         )
     lines += ["", "### M with every estimator, and how well each estimate was sampled", ""]
-    head = ["frame"] + [f"M {e}" for e in est] + ["samples / state", "samples / (state, action)",
-                                                   "empty cells"]  # fmt: skip
+    head = (
+        ["frame"]
+        + [f"M {e}" for e in est]
+        + ["samples / state", "samples / (state, action)", "empty cells"]
+    )
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for i in order:
-        cells = [f"{summary.mutual_information.values[i, k]:.4f} ± "
-                 f"{summary.mutual_information_sem.values[i, k]:.4f} "
-                 f"(#{summary.mutual_information_rank.values[i, k]})" for k in range(len(est))]
+        cells = [
+            f"{summary.mutual_information.values[i, k]:.4f} ± "
+            f"{summary.mutual_information_sem.values[i, k]:.4f} "
+            f"(#{summary.mutual_information_rank.values[i, k]})"
+            for k in range(len(est))
+        ]
         lines.append(
-            f"| {summary.frame.values[i]} | " + " | ".join(cells)
+            f"| {summary.frame.values[i]} | "
+            + " | ".join(cells)
             + f" | {summary.samples_per_state.values[i]:.1f}"
             f" | {summary.samples_per_state_action.values[i]:.2f}"
             f" | {100 * summary.empty_cell_fraction.values[i]:.1f}% |"
-        )  # fmt: skip
-    lines += ["", "### Rank correlation between M and R_global (6 frames)", "",
-              "| M estimate | Spearman rho [95% CI] | Kendall tau [95% CI] | exact p (rho) |",
-              "|---|---|---|---|"]  # fmt: skip
+        )
+    lines += [
+        "",
+        "### Rank correlation between M and R_global (6 frames)",
+        "",
+        "| M estimate | Spearman rho [95% CI] | Kendall tau [95% CI] | exact p (rho) |",
+        "|---|---|---|---|",
+    ]
     for k, e in enumerate(est):
         lines.append(
             f"| {e} | {summary.spearman.values[k]:.3f} [{summary.spearman_ci_low.values[k]:.2f}, "
@@ -529,10 +648,14 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
             f"[{summary.kendall_ci_low.values[k]:.2f}, {summary.kendall_ci_high.values[k]:.2f}] "
             f"| {summary.p_value.values[k]:.3f} |"
         )
-    paper = ic.rank_correlation([PAPER_TABLE1[f][1][0] for f in PAPER_TABLE1],
-                                [PAPER_TABLE1[f][0][0] for f in PAPER_TABLE1], n_bootstrap=0)
-    lines.append(f"| paper (plug-in) | {paper.spearman:.3f} | {paper.kendall:.3f} | "
-                 f"{paper.p_value:.3f} |")
+    paper = ic.rank_correlation(
+        [PAPER_TABLE1[f][1][0] for f in PAPER_TABLE1],
+        [PAPER_TABLE1[f][0][0] for f in PAPER_TABLE1],
+        n_bootstrap=0,
+    )
+    lines.append(
+        f"| paper (plug-in) | {paper.spearman:.3f} | {paper.kendall:.3f} | {paper.p_value:.3f} |"
+    )
     return "\n".join(lines) + "\n"
 
 
@@ -548,8 +671,9 @@ def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Data
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     scen, reps = list(learn.scenario.values), list(learn.representation.values)
-    fig, axes = plt.subplots(len(reps), len(scen), figsize=(4.2 * len(scen), 3.4 * len(reps)),
-                             squeeze=False, sharey=True)  # fmt: skip
+    fig, axes = plt.subplots(
+        len(reps), len(scen), figsize=(4.2 * len(scen), 3.4 * len(reps)), squeeze=False, sharey=True
+    )
     for i, rep in enumerate(reps):
         for j, sc in enumerate(scen):
             sub = learn.sel(scenario=sc, representation=rep)
@@ -569,9 +693,10 @@ def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Data
         s = summary.sel(estimate=e)
         ax = plot_control_vs_learning(
             np.c_[s.mutual_information, s.mutual_information_sem],
-            np.c_[s.r_global, s.r_global_sem], labels=[str(f) for f in s.frame.values],
+            np.c_[s.r_global, s.r_global_sem],
+            labels=[str(f) for f in s.frame.values],
             ax=axes[0, k],
-        )  # fmt: skip
+        )
         ax.set_title(f"{e}: rho = {float(s.spearman):.2f}, tau = {float(s.kendall):.2f}")
         ax.set_ylabel("R_global")
     fig.tight_layout()
@@ -590,12 +715,15 @@ def _executor(cfg: Config, stack):
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError as exc:  # the optional extra
-            raise SystemExit("--dask needs the optional extra: pip install -e '.[distributed]'") from exc
+            raise SystemExit(
+                "--dask needs the optional extra: pip install -e '.[distributed]'"
+            ) from exc
         if cfg.dask:
             client = stack.enter_context(Client(cfg.dask))
         else:
-            cluster = stack.enter_context(LocalCluster(n_workers=cfg.dask_local,
-                                                       threads_per_worker=1, processes=True))  # fmt: skip
+            cluster = stack.enter_context(
+                LocalCluster(n_workers=cfg.dask_local, threads_per_worker=1, processes=True)
+            )
             client = stack.enter_context(Client(cluster))
         return client.get_executor()
     if cfg.jobs == 1:
@@ -614,19 +742,34 @@ def run(cfg: Config, *, command: str = "") -> dict:
     from infocontrol._parallel import run_units
     from infocontrol.results import UnitStore
 
+    module = sys.modules[run_unit.__module__]
+    if module.__name__ != "__main__":
+        # Imported from a path (tests, paper/ scripts): workers cannot import this file, so its
+        # functions travel by value, as they do when it runs as a script.
+        cloudpickle.register_pickle_by_value(module)
     out = Path(cfg.out)
     store = UnitStore(out / "units")
     store.clean_temporary()
     units = build_units(cfg)
     n_done = sum(u in store for u in units)
     if cfg.progress:
-        print(f"{len(units)} units ({n_done} already in {store.directory}), "
-              f"seed {cfg.seed}, scale {cfg.scale}", file=sys.stderr)  # fmt: skip
+        print(
+            f"{len(units)} units ({n_done} already in {store.directory}), "
+            f"seed {cfg.seed}, scale {cfg.scale}",
+            file=sys.stderr,
+        )
     t0 = time.perf_counter()
     with ExitStack() as stack:
         executor = _executor(cfg, stack)
-        results = run_units(run_unit, units, store=store, executor=executor,
-                            n_jobs=cfg.jobs or None, progress=cfg.progress, desc="units")  # fmt: skip
+        results = run_units(
+            run_unit,
+            units,
+            store=store,
+            executor=executor,
+            n_jobs=cfg.jobs or None,
+            progress=cfg.progress,
+            desc="units",
+        )
     wall = time.perf_counter() - t0
     mi, learn = assemble(cfg, units, results)
     summary = summarize(cfg, mi, learn)
@@ -637,22 +780,40 @@ def run(cfg: Config, *, command: str = "") -> dict:
     (out / "table1.md").write_text(table)
     write_figures(out, mi, learn, summary)
     eval_steps = float((learn["mean_episode_length"] * cfg.eval_episodes).sum())
-    steps = cfg.mi_runs * len(cfg.frames) * cfg.mi_transitions + eval_steps + (
-        cfg.learn_runs * len(cfg.frames) * len(cfg.scenarios) * len(cfg.representations)
-        * cfg.learn_steps)  # fmt: skip
-    compute = float(mi["seconds"].sum() * len(cfg.frames) if "seconds" in mi else 0.0) + float(
-        learn["seconds"].sum())  # fmt: skip
-    return dict(mi=mi, learning=learn, summary=summary, table=table, wall_time=wall,
-                env_steps=steps, compute_seconds=compute, units=len(units), reused=n_done)
+    steps = (
+        cfg.mi_runs * len(cfg.frames) * cfg.mi_transitions
+        + eval_steps
+        + (
+            cfg.learn_runs
+            * len(cfg.frames)
+            * len(cfg.scenarios)
+            * len(cfg.representations)
+            * cfg.learn_steps
+        )
+    )
+    compute = float(mi["seconds"].sum()) + float(learn["seconds"].sum())
+    return dict(
+        mi=mi,
+        learning=learn,
+        summary=summary,
+        table=table,
+        wall_time=wall,
+        env_steps=steps,
+        compute_seconds=compute,
+        units=len(units),
+        reused=n_done,
+    )
 
 
 def parse_args(argv=None) -> Config:
     """Command line -> Config: ``--scale`` picks the preset, every field can be overridden."""
     doc = {f.name: (f.__doc__ or "") for f in dataclasses.fields(Config)}
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--scale", choices=tuple(PRESETS), default="quick",
-                        help="preset of every default below")  # fmt: skip
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    parser.add_argument(
+        "--scale", choices=tuple(PRESETS), default="quick", help="preset of every default below"
+    )
     defaults = Config()
     for f in dataclasses.fields(Config):
         if f.name == "scale":
@@ -669,20 +830,25 @@ def parse_args(argv=None) -> Config:
     del doc
     args = vars(parser.parse_args(argv))
     scale = args.pop("scale")
-    overrides = {k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None}
+    overrides = {
+        k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None
+    }
     return make_config(scale, **overrides)
 
 
 def main(argv=None) -> int:
     cfg = parse_args(argv)
     command = "python examples/reproduce_table1.py " + " ".join(
-        sys.argv[1:] if argv is None else argv)  # fmt: skip
+        sys.argv[1:] if argv is None else argv
+    )
     res = run(cfg, command=command.strip())
     print(res["table"])
     rate = res["env_steps"] / res["compute_seconds"] if res["compute_seconds"] else float("nan")
-    print(f"{res['units']} units ({res['reused']} reused) in {res['wall_time']:.1f} s wall; "
-          f"{res['env_steps']:.3g} environment steps, {rate:,.0f} steps per core-second. "
-          f"Outputs in {cfg.out}/")  # fmt: skip
+    print(
+        f"{res['units']} units ({res['reused']} reused) in {res['wall_time']:.1f} s wall; "
+        f"{res['env_steps']:.3g} environment steps, {rate:,.0f} steps per core-second. "
+        f"Outputs in {cfg.out}/"
+    )
     return 0
 
 

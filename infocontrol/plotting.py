@@ -65,8 +65,14 @@ def plot_learning_curves(ds, *, var="mean_return", by="action_set", run_dim="run
     for label in da[by].values:
         mean, sem = _mean_sem(da.sel({by: label}), run_dim)
         (line,) = ax.plot(x, mean.values, label=str(label), **kw)
-        ax.fill_between(x, (mean - sem).values, (mean + sem).values, alpha=0.2,
-                        color=line.get_color(), linewidth=0)
+        ax.fill_between(
+            x,
+            (mean - sem).values,
+            (mean + sem).values,
+            alpha=0.2,
+            color=line.get_color(),
+            linewidth=0,
+        )
     ax.set_xlabel("learning steps" if "step" in ds.coords else "checkpoint")
     ax.set_ylabel(da.attrs.get("long_name", var))
     ax.legend(fontsize="small")
@@ -111,15 +117,21 @@ def plot_control_vs_learning(control, learning, *, labels=None, ax=None, **kw):
     kw = {"fmt": "o", "capsize": 3, **kw}
     ax.errorbar(c[:, 0], r[:, 0], xerr=c[:, 1], yerr=r[:, 1], **kw)
     for i, label in enumerate(labels or []):
-        ax.annotate(str(label), (c[i, 0], r[i, 0]), textcoords="offset points", xytext=(4, 4),
-                    fontsize="small")
+        ax.annotate(
+            str(label),
+            (c[i, 0], r[i, 0]),
+            textcoords="offset points",
+            xytext=(4, 4),
+            fontsize="small",
+        )
     ax.set_xlabel("expected mutual information M [nats]")
     ax.set_ylabel("learning performance")
     return ax
 
 
-def plot_ranking(ds, *, var="expected_mutual_information", dim="action_set", run_dim="run",
-                 ax=None, **kw):
+def plot_ranking(
+    ds, *, var="expected_mutual_information", dim="action_set", run_dim="run", ax=None, **kw
+):
     """Bar chart of a control measure per action set: mean +- standard error over runs.
 
     Parameters
