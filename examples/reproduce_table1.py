@@ -703,6 +703,14 @@ def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Data
     paths.append(out / "mi_vs_rglobal.png")
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
+
+    # The world (Fig. 1) and the six frames (Fig. 2), drawn by the domain's own script.
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import draw_domain
+
+    paths += [out / "world.png", out / "frames.png"]
+    draw_domain.figure_world(paths[-2])
+    draw_domain.figure_frames(paths[-1])
     return paths
 
 
