@@ -400,6 +400,10 @@ def run_unit(unit: dict) -> xr.Dataset:
     raise ValueError(f"Unknown unit kind {unit['kind']!r}.")
 
 
+# Part of every unit's key. Bump it whenever a change to the code (domain, learner, estimators)
+# changes results, so that stored units computed by older code are never reused.
+RESULTS_VERSION = 1
+
 MI_KEYS = (
     "seed",
     "action_noise",
@@ -434,8 +438,9 @@ def build_units(cfg: Config) -> list[dict]:
     """The grid: one configuration per unit, holding exactly what determines its result (so a
     unit is reused after a restart only if nothing it depends on changed). MI units first."""
     sci = science(cfg)
-    mi_base = {k: sci[k] for k in MI_KEYS}
-    learn_base = {k: sci[k] for k in LEARN_KEYS}
+    version = {"results_version": RESULTS_VERSION}
+    mi_base = {**version, **{k: sci[k] for k in MI_KEYS}}
+    learn_base = {**version, **{k: sci[k] for k in LEARN_KEYS}}
     units = []
     for run in range(cfg.mi_runs):
         if cfg.tessellation == "shared":
