@@ -319,7 +319,8 @@ def control_information(
     state_weights : {"visits", "uniform"}, default="visits"
         Weights of eq. (4): the empirical state distribution, or uniform over visited states.
     n_states, n_actions : int, optional
-        Number of state and action labels; default: largest label + 1. ``per_state`` covers
+        Number of state and action labels; default: the largest label + 1 (for ``n_states`` the
+        largest of ``states`` and ``next_states``, the same state space). ``per_state`` covers
         states 0..n_states-1.
     base : float, optional
         Logarithm base of the results; ``None`` means nats.
@@ -360,7 +361,8 @@ def control_information(
     ``expected`` = sum_s w_s M_s (eq. 4). Samples are grouped by state with a counting sort and by
     (action, next state) with a sort inside each state: O(N log(N / n_states)) time, O(N) memory,
     no Python loop over states. A correction multiplies the cost by ``n_shuffles`` (shuffle) or
-    by ``1 + 2 n_partitions`` (extrapolation); ``nsb`` is ~100x slower than the others.
+    by ``1 + 2 n_partitions`` (extrapolation); ``nsb`` is ~20x slower than the others (its
+    values for small histograms are memoised).
 
     Bias and which combination to use (measured on synthetic MDPs with known p(s'|s, a), 17
     actions, 3-8 next states per (state, action); ``examples/estimator_regimes.py`` prints the

@@ -107,7 +107,7 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
       1/K with the data-driven intensity lambda, then the plug-in entropy of the shrunk
       frequencies (unseen bins included).
 
-    Cost is O(K-hat) for all but ``nsb``, which is O(~400 x number of distinct count values).
+    Cost is O(K-hat) for all but ``nsb``, which is O(~550 x number of distinct count values).
     Which estimator removes the most bias depends on N/K: see the README's table.
 
     References
