@@ -31,6 +31,22 @@ def group_by_state(states, n_states):
 
 
 @njit(**JIT)
+def sort_small(values):
+    """Sort in place: insertion sort for the short segments of one state, else quicksort."""
+    n = values.size
+    if n > 24:
+        values.sort()
+        return
+    for i in range(1, n):
+        v = values[i]
+        j = i - 1
+        while j >= 0 and values[j] > v:
+            values[j + 1] = values[j]
+            j -= 1
+        values[j + 1] = v
+
+
+@njit(**JIT)
 def _runs(sorted_keys, out_counts):
     """Run lengths of a sorted array into out_counts; return the number of runs."""
     m = 0
@@ -69,6 +85,7 @@ def per_state_entropies(offsets, actions, next_states, n_next, code, policy, wan
         max_seg = max(max_seg, offsets[s + 1] - offsets[s])
     buf = np.empty(max_seg, dtype=np.int64)
     keys = np.empty(max_seg, dtype=np.int64)
+    nxt_buf = np.empty(max_seg, dtype=np.int64)
     cache = new_cache()
     for s in range(n_states):
         lo = offsets[s]
@@ -76,13 +93,16 @@ def per_state_entropies(offsets, actions, next_states, n_next, code, policy, wan
         n = hi - lo
         if n == 0:
             continue
-        nxt = np.sort(next_states[lo:hi])
+        nxt = nxt_buf[:n]
+        nxt[:] = next_states[lo:hi]
+        sort_small(nxt)
         k = _runs(nxt, buf)
         n_nxt[s] = k
         K = float(k)
         for i in range(n):
             keys[i] = actions[lo + i] * n_next + next_states[lo + i]
-        pk = np.sort(keys[:n])
+        pk = keys[:n]
+        sort_small(pk)
         if want_bayes:
             r_state[s] = bayes_count(buf[:k], K)
         if not use_policy:
