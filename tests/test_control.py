@@ -234,3 +234,102 @@ def test_rejects_bad_policy():
         ic.control_information(s, a, sp, policy=[np.nan, 1.0])
     with pytest.raises(ValueError, match="estimator='plugin' and correction=None only"):
         ic.control_information(s, a, sp, policy=[0.5, 0.5], correction="shuffle")
+
+
+# --- kernels against obvious references --------------------------------------------------------
+
+
+@given(transitions())
+def test_group_by_state_is_a_stable_counting_sort(sas):
+    from infocontrol._kernels import control as kernels
+
+    s = sas[0]
+    order, offsets = kernels.group_by_state(s, int(s.max()) + 1)
+    np.testing.assert_array_equal(order, np.argsort(s, kind="stable"))
+    np.testing.assert_array_equal(np.diff(offsets), np.bincount(s))
+
+
+@given(transitions())
+def test_within_group_shuffle_and_split_keep_each_groups_multiset(sas):
+    from infocontrol._kernels import control as kernels
+
+    s, a, _ = sas
+    order, offsets = kernels.group_by_state(s, int(s.max()) + 1)
+    a_sorted = a[order]
+    u = np.random.default_rng(0).random(s.size)
+    shuffled = kernels.shuffle_within_groups(offsets, a_sorted, u)
+    positions = kernels.shuffle_within_groups(offsets, np.arange(s.size), u)
+    for g in range(offsets.size - 1):
+        lo, hi = offsets[g], offsets[g + 1]
+        assert sorted(shuffled[lo:hi]) == sorted(a_sorted[lo:hi])
+        assert sorted(positions[lo:hi]) == list(range(lo, hi))
+    perm, part_offsets = kernels.split_groups(offsets, positions, 3)
+    assert sorted(perm) == list(range(s.size))
+    sizes = np.diff(part_offsets).reshape(-1, 3)
+    np.testing.assert_array_equal(sizes.sum(axis=1), np.diff(offsets))
+    assert np.all(sizes.max(axis=1) - sizes.min(axis=1) <= 1)
+    for g in range(offsets.size - 1):  # every part holds samples of its own group only
+        chunk = perm[part_offsets[3 * g] : part_offsets[3 * g + 3]]
+        assert np.all((chunk >= offsets[g]) & (chunk < offsets[g + 1]))
+
+
+@given(transitions())
+def test_csr_histograms_match_counter(sas):
+    from collections import Counter
+
+    from infocontrol._kernels import control as kernels
+
+    _, a, sp = sas
+    keys = np.sort(a * 100 + sp)
+    counts, offsets = kernels.histogram_rows(keys, 100)
+    table = np.zeros((int(a.max()) + 1, 100), dtype=np.int64)
+    np.add.at(table, (a, sp), 1)
+    dense_counts, dense_offsets = kernels.dense_rows_to_csr(table)
+    np.testing.assert_array_equal(offsets, dense_offsets)
+    for r in range(offsets.size - 1):
+        expected = [c for _, c in sorted(Counter(sp[a == r]).items())]
+        assert list(counts[offsets[r] : offsets[r + 1]]) == expected
+        assert list(dense_counts[dense_offsets[r] : dense_offsets[r + 1]]) == expected
+
+
+# --- results are storable, inputs of every kind are handled at the edge ------------------------
+
+
+def test_per_state_round_trips_through_netcdf(tmp_path):
+    rng = np.random.default_rng(12)
+    s = rng.integers(0, 20, 500)
+    a = rng.integers(0, 3, 500)
+    sp = (s + a) % 20
+    for result in (
+        ic.control_information(s, a, sp, correction="shuffle", rng=0, n_bootstrap=3),
+        ic.empowerment(s, a, sp),
+    ):
+        path = tmp_path / f"{result.per_state.attrs['quantity'].replace(' ', '_')}.nc"
+        result.per_state.to_netcdf(path, engine="netcdf4")
+        back = xr.load_dataset(path, engine="netcdf4")
+        xr.testing.assert_allclose(back, result.per_state)
+        assert back.attrs["expected"] == pytest.approx(result.expected)
+
+
+def test_accepts_lists_floats_and_bools_and_shows_progress():
+    s = [0.0, 0.0, 1.0, 1.0]
+    a = np.array([True, False, True, False])
+    sp = [1, 2, 1, 1]
+    ci = ic.control_information(s, a, sp, n_bootstrap=3, rng=0, progress=True)
+    assert ci.expected == pytest.approx(0.5 * math.log(2))
+    with pytest.raises(TypeError, match="'states' must hold integer labels"):
+        ic.control_information(np.array(["a", "b"]), [0, 1], [0, 1])
+    with pytest.raises(ValueError, match="'next_states' must be a 1-D array"):
+        ic.control_information([0, 1], [0, 1], [[0, 1]])
+
+
+def test_nsb_with_given_alphabet_in_mutual_information():
+    rng = np.random.default_rng(13)
+    x = rng.integers(0, 50, 300)
+    y = rng.integers(0, 3, 300)
+    low = ic.mutual_information(x, y, estimator="nsb")
+    high_alphabet = ic.mutual_information(x, y, estimator="nsb", alphabet_size=200)
+    assert np.isfinite(low) and np.isfinite(high_alphabet)
+    assert abs(low) < 0.1
+    with pytest.raises(ValueError, match="'alphabet_size' parameter must be an int in the range"):
+        ic.mutual_information(x, y, estimator="nsb", alphabet_size=3)
