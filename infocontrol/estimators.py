@@ -161,7 +161,7 @@ def _compact(labels: np.ndarray) -> tuple[np.ndarray, int]:
 class _Joint:
     """Histograms of x overall and given each value of y (CSR over y codes)."""
 
-    __slots__ = ("marginal", "rows", "offsets", "row_n", "n", "alphabet")
+    __slots__ = ("marginal", "rows", "offsets", "row_n", "n")
 
     def __init__(self, x: np.ndarray, y: np.ndarray):
         x, nx = _compact(x)
@@ -169,7 +169,6 @@ class _Joint:
         self.n = x.size
         marginal = np.bincount(x, minlength=nx)
         self.marginal = np.ascontiguousarray(marginal[marginal > 0])
-        self.alphabet = self.marginal.size
         if _dense_size(nx, ny, x.size):
             table = np.bincount(y * nx + x, minlength=nx * ny).reshape(ny, nx)
             self.rows, self.offsets = _ck.dense_rows_to_csr(table)
