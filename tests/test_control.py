@@ -333,3 +333,23 @@ def test_nsb_with_given_alphabet_in_mutual_information():
     assert abs(low) < 0.1
     with pytest.raises(ValueError, match="'alphabet_size' parameter must be an int in the range"):
         ic.mutual_information(x, y, estimator="nsb", alphabet_size=3)
+
+
+COMBINATIONS = [
+    (e, c)
+    for e in ic.ENTROPY_ESTIMATORS
+    for c in (None, *ic.MI_CORRECTIONS)
+    if not (c == "panzeri_treves" and e != "plugin")
+]
+
+
+@pytest.mark.parametrize("estimator, correction", COMBINATIONS)
+@settings(max_examples=10)
+@given(sas=transitions(max_n=60))
+def test_every_combination_is_finite_on_tiny_data(estimator, correction, sas):
+    s, a, sp = sas
+    ci = ic.control_information(s, a, sp, estimator=estimator, correction=correction, rng=0)
+    assert np.isfinite(ci.expected)
+    visited = ci.per_state.visits.values > 0
+    assert np.all(np.isfinite(ci.per_state.mutual_information.values[visited]))
+    assert np.all(np.isnan(ci.per_state.mutual_information.values[~visited]))
