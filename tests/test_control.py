@@ -196,6 +196,21 @@ def test_known_truth_mdp_200_samples_per_state(synthetic_mdp):
     assert abs(jack - truth) / truth < 0.03
 
 
+def test_known_truth_mdp_20_samples_per_state(synthetic_mdp):
+    # The reference paper's regime: ~1 sample per (state, action). Plug-in is far too high,
+    # the shuffle correction far too low; the README's table lists the rest.
+    neighbours, P, truth = synthetic_mdp
+    s, a, sp = naive.sample_mdp(neighbours, P, 20, np.random.default_rng(2))
+    ci = ic.control_information(s, a, sp)
+    assert ci.mean_samples_per_state == 20
+    assert ci.mean_samples_per_state_action < 2  # ~12 of 17 actions seen per state
+    assert (ci.expected - truth) / truth > 0.15
+    shuffled = ic.control_information(s, a, sp, correction="shuffle", rng=0).expected
+    assert shuffled < 0.5 * truth
+    grassberger = ic.control_information(s, a, sp, estimator="grassberger").expected
+    assert abs(grassberger - truth) < abs(ci.expected - truth)
+
+
 # --- validation --------------------------------------------------------------------------------
 
 
