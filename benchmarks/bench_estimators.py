@@ -65,8 +65,10 @@ def main():
     t_loop = time.perf_counter() - t0
     print(f"infocontrol          {t_ic * 1e3:9.1f} ms   expected = {ci.expected:.12f}")
     print(f"loop over sklearn    {t_loop * 1e3:9.1f} ms   expected = {loop_value:.12f}")
-    print(f"ratio                {t_loop / t_ic:9.0f} x   |difference| = "
-          f"{abs(ci.expected - loop_value):.1e}")
+    print(
+        f"ratio                {t_loop / t_ic:9.0f} x   |difference| = "
+        f"{abs(ci.expected - loop_value):.1e}"
+    )
 
     x = rng.integers(0, 10_000, n)
     y = (x + rng.integers(0, 30, n)) % 30
@@ -90,9 +92,7 @@ def main():
     print("\n== corrections, plug-in (ms) ==")
     print(f"{'correction':14s} {'MI 2e5':>10s} {'control 2e5':>12s}")
     for corr in ic.MI_CORRECTIONS:
-        t_m, _ = best_time(
-            lambda corr=corr: ic.mutual_information(x, y, correction=corr, rng=0), 1
-        )
+        t_m, _ = best_time(lambda corr=corr: ic.mutual_information(x, y, correction=corr, rng=0), 1)
         t_c, _ = best_time(
             lambda corr=corr: ic.control_information(s, a, sp, correction=corr, rng=0), 1
         )
