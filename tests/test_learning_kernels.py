@@ -114,3 +114,25 @@ def test_watkins_cuts_traces_only_after_exploratory_actions():
         a = agent.update(x, 1.0, False, False)
         exploratory = q_before[a] < q_before.max()
         assert (np.count_nonzero(agent.traces_) == 0) == exploratory
+
+
+def test_hashed_tiles_with_collisions_match_the_reference_on_their_dense_features():
+    # A tiny table forces collisions: a state's feature vector then holds 2s, which the
+    # accumulating kernel must treat exactly like the dense vector rep.transform returns.
+    rep = TileCoding(LOW, HIGH, n_tilings=6, tiles_per_dim=3, memory_size=5)
+    obs, _, _ = transitions(rep, 5, 0)
+    assert rep.transform(obs).max() >= 2
+    hyper = dict(lam=0.7, gamma=0.9, epsilon=0.2, step_size=0.01, traces="accumulating",
+                 watkins=False)  # fmt: skip
+    agent = QLambda(rep, 3, rng=4, **hyper)
+    naive = NaiveQLambda(rep, 3, uniforms=agent._uniforms.copy(), **hyper)
+    naive.phi = lambda rep, x: rep.transform(x)
+    obs, rewards, ends = transitions(rep, 100, 8)
+    a, b = agent.reset(obs[0]), naive.reset(obs[0])
+    for t in range(100):
+        assert a == b
+        a = agent.update(obs[t + 1], rewards[t], ends[t] == 1, ends[t] == 2)
+        b = naive.update(obs[t + 1], rewards[t], ends[t] == 1, ends[t] == 2)
+        if a == -1:
+            a, b = agent.reset(obs[t + 1]), naive.reset(obs[t + 1])
+    np.testing.assert_allclose(agent.weights_, naive.W, rtol=1e-9, atol=1e-12)
