@@ -81,14 +81,11 @@ def make_agent(lam, alpha_times_tilings, seed):
     )
 
 
-def first_episodes(lam, alpha_times_tilings, seed, n_episodes=50):
+def first_episodes(lam, alpha_times_tilings, agent_seed, env_seed, n_episodes=50):
     """Episode lengths of the first ``n_episodes`` episodes (step-by-step API)."""
     env = make_env()
-    agent = make_agent(lam, alpha_times_tilings, seed)
-    env_seed = int(
-        np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key).generate_state(2)[1]
-    )
-    obs, _ = env.reset(seed=env_seed)
+    agent = make_agent(lam, alpha_times_tilings, agent_seed)
+    obs, _ = env.reset(seed=int(env_seed.generate_state(1)[0]))
     lengths = []
     for _ in range(n_episodes):
         a, n = agent.reset(obs), 0
@@ -156,11 +153,12 @@ def main(argv=None):
 
     # 2. The alpha x lambda sweep of S&B's Fig. 12.10.
     sweep = np.zeros((len(cfg.sweep_lams), len(cfg.sweep_alphas)))
-    sweep_seeds = seeds[1].spawn(cfg.sweep_runs)
+    # The same (agent, env) seeds at every point of the sweep: common random numbers.
+    sweep_seeds = [run.spawn(2) for run in seeds[1].spawn(cfg.sweep_runs)]
     for i, lam in enumerate(cfg.sweep_lams):
         for j, alpha in enumerate(cfg.sweep_alphas):
             sweep[i, j] = np.mean(
-                [first_episodes(lam, alpha, s, n_first).mean() for s in sweep_seeds]
+                [first_episodes(lam, alpha, *pair, n_first).mean() for pair in sweep_seeds]
             )
         best = int(np.argmin(sweep[i]))
         print(

@@ -59,11 +59,12 @@ def _check_spaces(env, agent):
 
 def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
     """Greedy (epsilon 0) episodes without learning; tie-breaks from ``seed_seq`` only."""
-    rng = np.random.default_rng(seed_seq)
+    env_seq, tie_seq = seed_seq.spawn(2)  # independent streams for the env and the tie-breaks
+    rng = np.random.default_rng(tie_seq)
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     success = np.zeros(n_episodes, dtype=np.int64)
-    seed = int(seed_seq.generate_state(1)[0])
+    seed = int(env_seq.generate_state(1)[0])
     for k in range(n_episodes):
         obs, info = env.reset(seed=seed if k == 0 else None)
         total, steps, terminated = 0.0, 0, False
