@@ -113,3 +113,27 @@ def test_random_walk_keeps_the_physics_right(scenario):
     assert worst_disc <= limit - physics.config.disc_radius + 0.01
     assert worst_hook <= limit + 0.01
     assert worst_overlap < 0.05
+
+
+def test_no_substep_overlap_deep_enough_to_pass_through():
+    """Within actions too: the disc never sinks into the hook anywhere near crossing its arm."""
+    env = MediatedInteractionEnv(frame="world", scenario="single", fast_physics=False)
+    physics = env.physics
+    cfg = physics.config
+    deepest = [0.0]
+
+    def watched(body, point, fx, fy):
+        for i in range(cfg.n_push + cfg.n_settle):
+            if i < cfg.n_push:
+                body.apply_force_at_world_point((fx, fy), body.local_to_world(point))
+            physics.space.step(cfg.dt)
+            deepest[0] = max(deepest[0], physics.overlap())
+
+    physics._run = watched
+    env.reset(seed=8)
+    for a in np.random.default_rng(8).integers(0, 17, size=4000).tolist():
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+    # Passing through takes disc radius + half the arm width = 0.2 m of overlap.
+    assert 0.0 < deepest[0] < 0.12

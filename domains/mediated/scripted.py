@@ -1,25 +1,31 @@
 """A scripted (not learned) controller that solves the task through the action interface.
 
 It shows that the task is solvable within 100 actions and gives the tests a success rate to
-check. Each decision is a two-action exhaustive look-ahead (16 x 16 action pairs, ~6 ms) in a
-noise-free model of the table, scored by a hand-written cost; the first action of the best pair is
-sent to ``env.step``. The model is a second :class:`~domains.mediated.physics.TablePhysics` set to
-the configuration read from ``info``: the real episode advances only through actions, with the
-environment's own action noise.
+check. It plans in a noise-free model of the table: a second
+:class:`~domains.mediated.physics.TablePhysics` set to the configuration read from ``info`` (the
+disc position, the hook's points and angle). The real episode advances only through
+``env.step(action)``, with the environment's own action noise; a plan that noise derails is
+replanned. The controller uses the environment's frame, so it works (better or worse) with any
+action set.
 
-The cost has three stages, each ranked above the next:
+A hand-written cost ranks configurations in three stages, each below the next:
 
 1. the disc is within reach: its distance to the goal;
-2. the disc sits in the hook's pocket (against the short arm, on the long arm's side): its
-   distance beyond the range, so the hook is pulled in;
+2. the disc is caught in the hook's pocket (against the short arm, on the long arm's side) and
+   the long arm points at the goal: the disc's distance beyond the range (pull the hook in);
 3. otherwise: how far the hook's points H, K, E are from a target pose. The hooked pose lays the
-   long arm radially beside the disc with the corner just beyond it and the short arm behind it;
+   long arm radially beside the disc, with the corner just beyond it and the short arm behind it;
    until the corner is beyond the disc the target is a staging pose shifted sideways, so that the
    short arm passes the disc.
+
+In stage 3 (manoeuvring the hook, mostly by its end only, since the rest is out of reach) the
+controller runs a best-first search over action sequences to the first configuration of stage 2,
+and follows that plan; in stages 1 and 2 it takes the first action of a depth-4 beam search.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 
 from .frames import salient_points
@@ -29,31 +35,51 @@ __all__ = ["ScriptedController", "run_episode"]
 
 
 class ScriptedController:
-    """Two-step look-ahead control of a :class:`MediatedInteractionEnv` with a shaped cost.
+    """Model-based planning control of a :class:`MediatedInteractionEnv` with a shaped cost.
 
     Parameters
     ----------
     env : MediatedInteractionEnv
         The environment to control; its frame and physics are copied into the model.
+    depth, beam : int, default 4, 16
+        Depth and width of the beam search used while the disc is in reach or hooked.
+    max_expansions : int, default 3000
+        Budget of the best-first search that plans the hook's manoeuvre.
+    step_penalty : float, default 0.5
+        Cost per action in that search (larger: shorter plans, less thorough search).
 
     Notes
     -----
-    Cost: 272 simulated actions (~20 us each) per decision, ~6 ms. Deterministic: the same
-    ``info`` gives the same action.
+    Each simulated action costs ~20 us; a decision costs 1-20 ms, a plan up to ~0.5 s.
+    Deterministic: the same configurations give the same actions. Measured success within 100
+    actions (action noise 0.1, seeds 100-139): ``fixpoint_fixpoint`` single 40/40, mediated
+    35/40; ``world`` single 40/40, mediated ~9/20 (its fixed axes make the pull along a slanted
+    hook awkward).
 
     Examples
     --------
     >>> from domains.mediated import MediatedInteractionEnv
-    >>> env = MediatedInteractionEnv(scenario="single")
+    >>> env = MediatedInteractionEnv(frame="fixpoint_fixpoint", scenario="single")
     >>> success, steps = run_episode(env, ScriptedController(env), seed=0)
     >>> success
     True
     """
 
-    def __init__(self, env, *, depth: int = 4, beam: int = 16):
+    def __init__(
+        self,
+        env,
+        *,
+        depth: int = 4,
+        beam: int = 16,
+        max_expansions: int = 3000,
+        step_penalty: float = 0.5,
+    ):
         env = env.unwrapped
         self.depth = int(depth)
         self.beam = int(beam)
+        self.max_expansions = int(max_expansions)
+        self.step_penalty = float(step_penalty)
+        self._plan = []
         # Pose targets [m]: the gap between disc and short arm, and the long arm's distance from
         # the line through the goal and the disc when hooked and while passing the disc.
         self.clearance = 0.1
@@ -129,13 +155,17 @@ class ScriptedController:
         bx, by = -ay, ax
         rx, ry = disc[0] - corner[0], disc[1] - corner[1]
         along, side = rx * ax + ry * ay, rx * bx + ry * by
-        pulling = ax * -ux + ay * -uy > 0.7  # E points to the goal
-        if min(math.hypot(*p) for p in (tip, corner, end)) > self.reach:
-            return 1e6
+        towards = ax * -ux + ay * -uy  # 1 when the long arm points from K to the goal
+        nearest = min(math.hypot(*p) for p in (tip, corner, end))
+        if nearest > self.reach:
+            return 1e6  # every hook point out of reach: nothing could be picked again
+        # Keep a hook point a push inside the range, so action noise cannot lose the hook.
+        edge = 50.0 * max(0.0, nearest - self.reach + 0.15)
         caught = self.t / 2 + self.r - 0.03 <= side <= self.arm_short - 0.05
-        if pulling and caught and 0.0 <= along <= self.arm_long / 2:
-            # Hooked: pull the short arm up to the disc, then the disc into reach.
-            return 10.0 + 5.0 * (d - self.reach) + 0.5 * along
+        if towards > 0.4 and caught and 0.0 <= along <= self.arm_long / 2:
+            # Hooked: pull the short arm up to the disc, then the disc into reach, keeping the
+            # long arm pointed at the goal so that the disc does not slip off.
+            return 10.0 + 5.0 * (d - self.reach) + 0.5 * along + 3.0 * (1.0 - towards) + edge
         # Target poses: long arm radial (E towards the goal), short arm across the disc's line.
         wx, wy = uy, -ux  # the direction the short arm points when K -> E is -u
         margin = self.r + self.t / 2 + self.clearance
@@ -153,11 +183,11 @@ class ScriptedController:
             for p, q in zip((tip, corner, end), targets, strict=True)
         )
         stage = 20.0 if lateral < 0.5 else 40.0
-        # Losing every hook point out of reach is fatal: nothing could be picked again.
-        nearest = min(math.hypot(*p) for p in (tip, corner, end))
-        if nearest > self.reach:
-            return 1e6
-        return stage + error + 50.0 * max(0.0, nearest - self.reach + 0.05) + (d - self.reach)
+        return stage + error + edge + (d - self.reach)
+
+    def reset(self) -> None:
+        """Forget the current plan (call at the start of an episode)."""
+        self._plan = []
 
     def act(self, info) -> int:
         """The action to take in the configuration described by ``info``."""
@@ -167,6 +197,9 @@ class ScriptedController:
         lx, ly = self.local[1]
         c, s = math.cos(angle), math.sin(angle)
         state = (disc, (kx - (c * lx - s * ly), ky - (s * lx + c * ly), angle))
+        if self._cost(state) >= 20.0:
+            return self._follow_plan(state)
+        self._plan = []
         # Beam search: every first action, then the `beam` cheapest descendants per level; a
         # first action is worth the cheapest configuration reachable through it.
         here = self._cost(state)
@@ -195,11 +228,67 @@ class ScriptedController:
         first = min(best, key=lambda a: (best[a], a))
         return first if best[first] < here - 1e-9 else 0
 
+    # -- manoeuvring the hook: best-first search over action sequences ----------------------
+    def _key(self, state):
+        (dx, dy), (x, y, angle) = state
+        return (round(dx / 0.05), round(dy / 0.05), round(x / 0.05), round(y / 0.05),
+                round(angle / 0.08))  # fmt: skip
+
+    def _search(self, state):
+        """Best-first search for a sequence that hooks the disc (or brings it within reach)."""
+        start = self._cost(state)
+        counter = 0
+        queue = [(start, counter, state, [])]
+        seen = {self._key(state)}
+        best = (start, [], state)
+        expansions = 0
+        while queue and expansions < self.max_expansions:
+            cost, _, node, path = heapq.heappop(queue)
+            expansions += 1
+            for action in range(1, 17):
+                child = self._simulate(node, action)
+                if child is None:
+                    continue
+                key = self._key(child)
+                if key in seen:
+                    continue
+                seen.add(key)
+                child_cost = self._cost(child)
+                child_path = [*path, (action, child)]
+                if child_cost < best[0]:
+                    best = (child_cost, child_path, child)
+                if child_cost < 20.0:
+                    return child_path
+                counter += 1
+                priority = child_cost + self.step_penalty * len(child_path)
+                heapq.heappush(queue, (priority, counter, child, child_path))
+        return best[1]
+
+    def _follow_plan(self, state):
+        if self._plan:
+            expected = self._plan[0][1]
+            if _close(expected, state):
+                self._plan.pop(0)
+            else:
+                self._plan = []  # noise (or a model mismatch) took us elsewhere: replan
+        if not self._plan:
+            self._plan = self._search(state)
+            if not self._plan:
+                return 0
+        return self._plan[0][0]
+
+
+def _close(a, b, tol=1e-3):
+    (ax, ay), (ahx, ahy, aa) = a
+    (bx, by), (bhx, bhy, ba) = b
+    return max(abs(ax - bx), abs(ay - by), abs(ahx - bhx), abs(ahy - bhy), abs(aa - ba)) < tol
+
 
 def run_episode(env, controller, *, seed=None, scenario=None):
     """Run one episode of ``env`` with ``controller``; return ``(success, n_actions)``."""
     options = None if scenario is None else {"scenario": scenario}
     _, info = env.reset(seed=seed, options=options)
+    controller.reset()
     steps = 0
     while True:
         _, _, terminated, truncated, info = env.step(controller.act(info))
