@@ -267,3 +267,24 @@ def test_pickled_env_replays_identically():
     actions = list(range(17)) * 3
     assert _rollout(env, 1, actions).tobytes() == _rollout(clone, 1, actions).tobytes()
     assert math.isfinite(clone.physics.push_force)
+
+
+def test_pickled_mid_episode_continues_from_the_same_configuration():
+    import pickle
+
+    env = MediatedInteractionEnv(scenario="single", action_noise=0.0)
+    env.reset(seed=6)
+    for a in (1, 5, 9, 13):
+        env.step(a)
+    clone = pickle.loads(pickle.dumps(env))
+    np.testing.assert_array_equal(clone._observation(), env._observation())
+    assert clone.physics.disc_angle() == env.physics.disc_angle()
+    a, b = env.step(3), clone.step(3)
+    # The clone starts at rest in a fresh space; the original still drifts at < 1e-3 m/s.
+    np.testing.assert_allclose(a[0], b[0], atol=1e-3)
+    assert a[4]["pick"] == b[4]["pick"]
+
+
+def test_check_env_with_rendering():
+    env = gymnasium.make("infocontrol/MediatedInteraction-v0", render_mode="rgb_array")
+    check_env(env.unwrapped)

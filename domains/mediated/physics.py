@@ -229,8 +229,12 @@ class TablePhysics:
     -----
     :meth:`place` builds a fresh ``Space`` every time (~0.1 ms): a reused space keeps cached
     contact impulses and a spatial index shaped by its history, and would not replay
-    bit-identically. Bodies: the disc's position is its centre D; the hook's position is its
-    centre of mass, and its points H, K, E are given by :attr:`hook_geometry`.
+    bit-identically. A pickled ``TablePhysics`` stores only the configuration and rebuilds its
+    space from it (the objects are at rest), so a copy continues from the same configuration but
+    is not bit-identical to the original once contacts exist.
+
+    Bodies: the disc's position is its centre D; the hook's position is its centre of mass, and
+    its points H, K, E are given by :attr:`hook_geometry`.
 
     Examples
     --------
@@ -253,6 +257,24 @@ class TablePhysics:
         )
         self.space = None
         self.push_force = self._calibrate_force()
+
+    def __getstate__(self):
+        # cffi handles cannot be pickled: keep the configuration and rebuild the space from it.
+        state = self.__dict__.copy()
+        for name in ("space", "bodies", "shapes", "_handles"):
+            state.pop(name, None)
+        state["_placement"] = None
+        if self.space is not None and len(self.bodies) == 2:
+            dx, dy, hx, hy, angle = self.read()
+            state["_placement"] = ((dx, dy), (hx, hy), angle, self.disc_angle())
+        return state
+
+    def __setstate__(self, state):
+        placement = state.pop("_placement")
+        self.__dict__.update(state)
+        self.space = None
+        if placement is not None:
+            self.place(*placement)
 
     # -- building -------------------------------------------------------------------------
     def _build(self, disc_xy, hook_xy, hook_angle, *, hook=True):
@@ -302,7 +324,7 @@ class TablePhysics:
         self.space = None
         return self.config.push_distance / moved
 
-    def place(self, disc_xy, hook_xy, hook_angle) -> None:
+    def place(self, disc_xy, hook_xy, hook_angle, disc_angle=0.0) -> None:
         """Start afresh: disc centre at ``disc_xy``, hook centre of mass at ``hook_xy`` with
         angle ``hook_angle`` [rad], everything at rest, in a newly built space."""
         self.space, self.bodies, self.shapes = self._build(
@@ -310,6 +332,8 @@ class TablePhysics:
             (float(hook_xy[0]), float(hook_xy[1])),
             float(hook_angle),
         )
+        if disc_angle:
+            self.bodies[0].angle = float(disc_angle)
         self._handles = [b._body for b in self.bodies]
 
     # -- acting ---------------------------------------------------------------------------
