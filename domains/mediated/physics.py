@@ -256,12 +256,13 @@ class TablePhysics:
             self.config.disc_mass, 0.0, self.config.disc_radius
         )
         self.space = None
+        self._vectors = _ffi.new("cpVect[2]") if self.fast else None
         self.push_force = self._calibrate_force()
 
     def __getstate__(self):
         # cffi handles cannot be pickled: keep the configuration and rebuild the space from it.
         state = self.__dict__.copy()
-        for name in ("space", "bodies", "shapes", "_handles"):
+        for name in ("space", "bodies", "shapes", "_handles", "_vectors"):
             state.pop(name, None)
         state["_placement"] = None
         if self.space is not None and len(self.bodies) == 2:
@@ -273,6 +274,7 @@ class TablePhysics:
         placement = state.pop("_placement")
         self.__dict__.update(state)
         self.space = None
+        self._vectors = _ffi.new("cpVect[2]") if self.fast else None
         if placement is not None:
             self.place(*placement)
 
@@ -347,9 +349,10 @@ class TablePhysics:
                 _lib.cpBodyApplyForceAtWorldPoint,
                 _lib.cpBodyLocalToWorld,
             )
-            # cffi structs made once: cheaper to pass than tuples converted on every call.
-            vect = _ffi.new("cpVect[2]", [(fx, fy), tuple(local_point)])
-            force, point = vect[0], vect[1]
+            # cffi structs filled in place: cheaper to pass than tuples converted on every call.
+            force, point = self._vectors[0], self._vectors[1]
+            force.x, force.y = fx, fy
+            point.x, point.y = local_point
             # Forces are cleared by every step, so the push is re-applied each substep.
             for _ in range(cfg.n_push):
                 apply(handle, force, to_world(handle, point))
