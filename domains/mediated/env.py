@@ -27,6 +27,21 @@ def action_meaning(action: int) -> tuple[str, str]:
     Action 0 is rest (pick ``center``, no force); action ``1 + 4*k + j`` picks ``k`` in
     (disc, hook_tip, corner, hook_end) and pushes along ``j`` in (+e1, -e1, +e2, -e2).
 
+    Parameters
+    ----------
+    action : int
+        An action number in [0, 16].
+
+    Returns
+    -------
+    tuple of str
+        The pick name and the direction (``"rest"`` for action 0).
+
+    Raises
+    ------
+    ValueError
+        If ``action`` is outside [0, 16].
+
     Examples
     --------
     >>> action_meaning(0)

@@ -285,7 +285,22 @@ def _close(a, b, tol=1e-3):
 
 
 def run_episode(env, controller, *, seed=None, scenario=None):
-    """Run one episode of ``env`` with ``controller``; return ``(success, n_actions)``."""
+    """Run one episode of ``env`` with ``controller``.
+
+    Parameters
+    ----------
+    env : MediatedInteractionEnv or a wrapper of it
+    controller : ScriptedController
+    seed : int, optional
+        Passed to ``env.reset``.
+    scenario : str, optional
+        Scenario of this episode (``reset`` option); the environment's own by default.
+
+    Returns
+    -------
+    tuple
+        ``(success, n_actions)``.
+    """
     options = None if scenario is None else {"scenario": scenario}
     _, info = env.reset(seed=seed, options=options)
     controller.reset()
