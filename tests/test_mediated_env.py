@@ -288,3 +288,21 @@ def test_pickled_mid_episode_continues_from_the_same_configuration():
 def test_check_env_with_rendering():
     env = gymnasium.make("infocontrol/MediatedInteraction-v0", render_mode="rgb_array")
     check_env(env.unwrapped)
+
+
+def test_fast_physics_path_matches_the_public_pymunk_api_bit_for_bit():
+    actions = np.random.default_rng(5).integers(0, N_ACTIONS, size=400).tolist()
+    fast = _rollout(MediatedInteractionEnv(frame="centroid_fixpoint"), 3, actions)
+    public = _rollout(
+        MediatedInteractionEnv(frame="centroid_fixpoint", fast_physics=False), 3, actions
+    )
+    assert fast.tobytes() == public.tobytes()
+
+
+def test_vector_env():
+    envs = gymnasium.make_vec("infocontrol/MediatedInteraction-v0", num_envs=2, scenario="single")
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (2, 11)
+    obs, reward, terminated, truncated, _ = envs.step(np.array([1, 5]))
+    assert obs.shape == (2, 11) and reward.shape == (2,)
+    envs.close()
