@@ -229,8 +229,12 @@ class TablePhysics:
     -----
     :meth:`place` builds a fresh ``Space`` every time (~0.1 ms): a reused space keeps cached
     contact impulses and a spatial index shaped by its history, and would not replay
-    bit-identically. Bodies: the disc's position is its centre D; the hook's position is its
-    centre of mass, and its points H, K, E are given by :attr:`hook_geometry`.
+    bit-identically. A pickled ``TablePhysics`` stores only the configuration and rebuilds its
+    space from it (the objects are at rest), so a copy continues from the same configuration but
+    is not bit-identical to the original once contacts exist.
+
+    Bodies: the disc's position is its centre D; the hook's position is its centre of mass, and
+    its points H, K, E are given by :attr:`hook_geometry`.
 
     Examples
     --------
@@ -252,7 +256,27 @@ class TablePhysics:
             self.config.disc_mass, 0.0, self.config.disc_radius
         )
         self.space = None
+        self._vectors = _ffi.new("cpVect[2]") if self.fast else None
         self.push_force = self._calibrate_force()
+
+    def __getstate__(self):
+        # cffi handles cannot be pickled: keep the configuration and rebuild the space from it.
+        state = self.__dict__.copy()
+        for name in ("space", "bodies", "shapes", "_handles", "_vectors"):
+            state.pop(name, None)
+        state["_placement"] = None
+        if self.space is not None and len(self.bodies) == 2:
+            dx, dy, hx, hy, angle = self.read()
+            state["_placement"] = ((dx, dy), (hx, hy), angle, self.disc_angle())
+        return state
+
+    def __setstate__(self, state):
+        placement = state.pop("_placement")
+        self.__dict__.update(state)
+        self.space = None
+        self._vectors = _ffi.new("cpVect[2]") if self.fast else None
+        if placement is not None:
+            self.place(*placement)
 
     # -- building -------------------------------------------------------------------------
     def _build(self, disc_xy, hook_xy, hook_angle, *, hook=True):
@@ -302,7 +326,7 @@ class TablePhysics:
         self.space = None
         return self.config.push_distance / moved
 
-    def place(self, disc_xy, hook_xy, hook_angle) -> None:
+    def place(self, disc_xy, hook_xy, hook_angle, disc_angle=0.0) -> None:
         """Start afresh: disc centre at ``disc_xy``, hook centre of mass at ``hook_xy`` with
         angle ``hook_angle`` [rad], everything at rest, in a newly built space."""
         self.space, self.bodies, self.shapes = self._build(
@@ -310,6 +334,8 @@ class TablePhysics:
             (float(hook_xy[0]), float(hook_xy[1])),
             float(hook_angle),
         )
+        if disc_angle:
+            self.bodies[0].angle = float(disc_angle)
         self._handles = [b._body for b in self.bodies]
 
     # -- acting ---------------------------------------------------------------------------
@@ -323,9 +349,10 @@ class TablePhysics:
                 _lib.cpBodyApplyForceAtWorldPoint,
                 _lib.cpBodyLocalToWorld,
             )
-            # cffi structs made once: cheaper to pass than tuples converted on every call.
-            vect = _ffi.new("cpVect[2]", [(fx, fy), tuple(local_point)])
-            force, point = vect[0], vect[1]
+            # cffi structs filled in place: cheaper to pass than tuples converted on every call.
+            force, point = self._vectors[0], self._vectors[1]
+            force.x, force.y = fx, fy
+            point.x, point.y = local_point
             # Forces are cleared by every step, so the push is re-applied each substep.
             for _ in range(cfg.n_push):
                 apply(handle, force, to_world(handle, point))
