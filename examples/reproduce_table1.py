@@ -154,8 +154,11 @@ class Config:
     """Start a local Dask cluster with this many worker processes instead of a process pool."""
     progress: bool = True
     """Show a progress bar over units."""
+    only: str = ""
+    """Run only the 'mi' or the 'learn' units (a long grid in parts); the table is written once
+    every unit is done."""
 
-    EXECUTION_FIELDS = ("scale", "out", "jobs", "dask", "dask_local", "progress")
+    EXECUTION_FIELDS = ("scale", "out", "jobs", "dask", "dask_local", "progress", "only")
 
 
 PRESETS = {
@@ -764,6 +767,9 @@ def run(cfg: Config, *, command: str = "") -> dict:
     store = UnitStore(out / "units")
     store.clean_temporary()
     units = build_units(cfg)
+    if cfg.only not in ("", "mi", "learn"):
+        raise ValueError(f"The 'only' option must be '', 'mi' or 'learn'. Got {cfg.only!r}.")
+    selected = [u for u in units if not cfg.only or (u["kind"] == "learn") == (cfg.only == "learn")]
     n_done = sum(u in store for u in units)
     if cfg.progress:
         print(
@@ -776,7 +782,7 @@ def run(cfg: Config, *, command: str = "") -> dict:
         executor = _executor(cfg, stack)
         results = run_units(
             run_unit,
-            units,
+            selected,
             store=store,
             executor=executor,
             n_jobs=cfg.jobs or None,
@@ -784,6 +790,13 @@ def run(cfg: Config, *, command: str = "") -> dict:
             desc="units",
         )
     wall = time.perf_counter() - t0
+    if len(selected) < len(units):
+        missing = sum(u not in store for u in units)
+        if missing:
+            return dict(
+                partial=True, units=len(units), missing=missing, wall_time=wall, reused=n_done
+            )
+        results = [store.load(u) for u in units]
     mi, learn = assemble(cfg, units, results)
     summary = summarize(cfg, mi, learn)
     mi.to_netcdf(out / "mutual_information.nc")
@@ -806,6 +819,7 @@ def run(cfg: Config, *, command: str = "") -> dict:
     )
     compute = float(mi["seconds"].sum()) + float(learn["seconds"].sum())
     return dict(
+        partial=False,
         mi=mi,
         learning=learn,
         summary=summary,
@@ -855,6 +869,12 @@ def main(argv=None) -> int:
         sys.argv[1:] if argv is None else argv
     )
     res = run(cfg, command=command.strip())
+    if res["partial"]:
+        print(
+            f"{res['units'] - res['missing']} of {res['units']} units done in {cfg.out}/units "
+            f"({res['wall_time']:.0f} s); run again without --only to finish and write the table."
+        )
+        return 0
     print(res["table"])
     rate = res["env_steps"] / res["compute_seconds"] if res["compute_seconds"] else float("nan")
     print(

@@ -211,3 +211,14 @@ def test_bad_command_line_is_rejected():
         rt.parse_args(["--scale", "huge"])
     with pytest.raises(TypeError):
         rt.make_config("smoke", no_such_field=1)
+
+
+def test_only_runs_one_kind_and_the_rest_completes_it(tmp_path):
+    part = rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, only="mi", **MICRO))
+    n_mi = MICRO["mi_runs"] * 6
+    assert part["partial"] and part["missing"] == part["units"] - n_mi
+    assert len(list((tmp_path / "units").glob("[!.]*.nc"))) == n_mi
+    full = rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, **MICRO))
+    assert not full["partial"] and full["reused"] == n_mi
+    with pytest.raises(ValueError, match="'only'"):
+        rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, only="table", **MICRO))
