@@ -6,8 +6,9 @@
 For each results directory (written by ``examples/reproduce_table1.py --out ...``) this reads the
 netCDF files, recomputes the summary (R_global, M, ranks, rank correlations), writes
 ``table1.md`` and the figures next to them, and replaces the generated blocks of
-``paper/README.md`` (between ``<!-- generated:NAME -->`` and ``<!-- /generated:NAME -->``) with
-the new tables. Nothing in those blocks is typed by hand.
+``paper/README.md`` (between ``<!-- generated:results -->`` and ``<!-- /generated:results -->``)
+with the new tables. Nothing in that block is typed by hand. A grid that is still running (only
+``units/`` exists) is summarised over its complete runs, and the table says so.
 """
 
 from __future__ import annotations
@@ -40,15 +41,64 @@ def load(results: Path):
     return cfg, mi, learn
 
 
+def load_partial(results: Path, scale: str = "paper"):
+    """The complete runs of a grid that is still running (or was stopped), from its units.
+
+    A run index counts once all its units are stored: all frames for MI, all frames x scenarios
+    x representations for learning. Returns (cfg, mi, learn, note) or None if a kind has no
+    complete run yet.
+    """
+    from infocontrol.results import UnitStore
+
+    cfg = rt.make_config(scale, out=str(results))
+    store = UnitStore(results / "units")
+    units = rt.build_units(cfg)
+    done = [u for u in units if u in store]
+    per_run = {"mi": len(cfg.frames), "learn": len(cfg.frames) * len(cfg.scenarios)
+               * len(cfg.representations)}  # fmt: skip
+    complete = {}
+    for kind in per_run:
+        runs = [u["run"] for u in done if (u["kind"] == "learn") == (kind == "learn")]
+        complete[kind] = sorted(r for r in set(runs) if runs.count(r) == per_run[kind])
+    if not complete["mi"] or not complete["learn"]:
+        return None
+    keep = [u for u in done
+            if u["run"] in complete["learn" if u["kind"] == "learn" else "mi"]]  # fmt: skip
+    cfg.mi_runs, cfg.learn_runs = len(complete["mi"]), len(complete["learn"])
+    mi, learn = rt.assemble(cfg, keep, [store.load(u) for u in keep])
+    note = (
+        f"Partial {scale}-scale run: {len(done)} of {len(units)} units done; this table uses "
+        f"the {cfg.mi_runs} complete MI runs and {cfg.learn_runs} complete learning runs "
+        f"(of {rt.make_config(scale).mi_runs} and {rt.make_config(scale).learn_runs})."
+    )
+    return cfg, mi, learn, note
+
+
 def regenerate(results: Path) -> str:
-    cfg, mi, learn = load(results)
+    note = ""
+    if (results / "mutual_information.nc").exists():
+        cfg, mi, learn = load(results)
+    else:
+        partial = load_partial(results)
+        if partial is None:
+            return ""
+        cfg, mi, learn, note = partial
+        mi.to_netcdf(results / "mutual_information.nc")
+        learn.to_netcdf(results / "learning_curves.nc")
     summary = rt.summarize(cfg, mi, learn)
     command = f"python paper/make_paper.py --results {results.relative_to(ROOT)}"
     table = rt.table1_markdown(summary, command=command)
+    if note:
+        table = note + "\n\n" + table
     (results / "table1.md").write_text(table)
     summary.to_netcdf(results / "table1.nc")
     rt.write_figures(results, mi, learn, summary)
-    return table
+    rel = results.relative_to(PAPER)
+    return (
+        f"### Scale `{results.name}`\n\n{table}\n"
+        f"![Learning curves ({results.name})]({rel}/learning_curves.png)\n\n"
+        f"![M against R_global ({results.name})]({rel}/mi_vs_rglobal.png)\n"
+    )
 
 
 def replace_block(text: str, name: str, body: str) -> str:
@@ -63,16 +113,20 @@ def main(argv=None) -> int:
     parser.add_argument("--results", type=Path, nargs="*", default=None,
                         help="results directories (default: every paper/results/*/)")  # fmt: skip
     args = parser.parse_args(argv)
-    dirs = args.results or sorted(p.parent for p in (PAPER / "results").glob("*/table1.nc"))
+    dirs = args.results or sorted(p for p in (PAPER / "results").iterdir() if p.is_dir())
     readme = PAPER / "README.md"
-    text = readme.read_text() if readme.exists() else ""
+    blocks = []
     for results in dirs:
         results = results.resolve()
-        table = regenerate(results)
-        text = replace_block(text, f"table1-{results.name}", table)
-        print(f"{results.relative_to(ROOT)}: table1.md and figures regenerated")
-    if readme.exists():
-        readme.write_text(text)
+        block = regenerate(results)
+        if block:
+            blocks.append(block)
+            print(f"{results.relative_to(ROOT)}: table1.md and figures regenerated")
+        else:
+            print(f"{results.relative_to(ROOT)}: no complete run yet, skipped")
+    text = readme.read_text()
+    text = replace_block(text, "results", "\n".join(blocks))
+    readme.write_text(text)
     return 0
 
 
