@@ -110,10 +110,14 @@ class Config:
     estimates: tuple[str, ...] = (
         "plugin",
         "miller_madow",
+        "grassberger",
+        "grassberger+extrapolation",
         "plugin+panzeri_treves",
         "plugin+shuffle",
     )
-    """M estimates, 'estimator[+correction]'; the first one is the paper's and ranks Table 1."""
+    """M estimates, 'estimator[+correction]'; the first one is the paper's and ranks Table 1.
+    Grassberger (+ extrapolation) is the README's advice at ~20 samples per state; the shuffle
+    correction tests for any control at all and overcorrects when there is some."""
 
     # --- learning (the paper's Sect. 4, second part) ---
     learn_runs: int = 3
