@@ -700,14 +700,18 @@ def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Data
     plt.close(fig)
 
     est = list(summary.estimate.values)
-    fig, axes = plt.subplots(1, len(est), figsize=(4.2 * len(est), 3.6), squeeze=False)
+    ncols = min(3, len(est))
+    nrows = -(-len(est) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.8 * nrows), squeeze=False)
+    for ax in axes.flat[len(est):]:
+        ax.set_visible(False)
     for k, e in enumerate(est):
         s = summary.sel(estimate=e)
         ax = plot_control_vs_learning(
             np.c_[s.mutual_information, s.mutual_information_sem],
             np.c_[s.r_global, s.r_global_sem],
             labels=[str(f) for f in s.frame.values],
-            ax=axes[0, k],
+            ax=axes.flat[k],
         )
         ax.set_title(f"{e}: rho = {float(s.spearman):.2f}, tau = {float(s.kendall):.2f}")
         ax.set_ylabel("R_global")
