@@ -366,7 +366,10 @@ _SHARED_DOC = """
     store : str or path-like or UnitStore, optional
         Directory where each finished run is saved (netCDF, atomically) under a hash of its
         full configuration; a rerun skips stored runs (e.g. after an interruption). Needs an
-        explicit ``rng``: with ``rng=None`` every call draws new seeds, hence new keys."""
+        explicit ``rng``: with ``rng=None`` every call draws new seeds, hence new keys. A
+        factory enters the key as the hash of its cloudpickle: a changed function or captured
+        value is a new configuration (never a stale result), and a factory whose captured
+        state changes between calls is never found again."""
 
 
 def measure_control(

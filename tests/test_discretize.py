@@ -1,0 +1,211 @@
+"""VoronoiDiscretizer and GridDiscretizer against brute-force references and their promises."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sklearn.base import clone
+from sklearn.cluster import KMeans
+
+from infocontrol import GridDiscretizer, VoronoiDiscretizer
+from infocontrol._kernels import voronoi as kern
+from infocontrol.exceptions import NotFittedError
+
+
+def naive_nearest(X, centres):
+    """Obviously correct assignment: argmin over the full distance matrix (small inputs only)."""
+    d2 = ((X[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    return d2.argmin(axis=1), d2.min(axis=1)
+
+
+def clustered(n, d, k, rng, spread=0.3):
+    centres = rng.uniform(-5, 5, size=(k, d))
+    return centres[rng.integers(k, size=n)] + spread * rng.normal(size=(n, d))
+
+
+@settings(max_examples=25)
+@given(
+    n=st.integers(20, 300),
+    d=st.integers(1, 5),
+    k=st.integers(1, 40),
+    seed=st.integers(0, 2**16),
+    init=st.sampled_from(["k-means++", "random"]),
+)
+def test_fit_labels_are_nearest_centres_and_centres_are_cell_means(n, d, k, seed, init):
+    rng = np.random.default_rng(seed)
+    X = clustered(n, d, max(1, k // 2), rng)
+    k = min(k, n)
+    disc = VoronoiDiscretizer(k, init=init, tol=0.0, max_iter=500, rng=seed).fit(X)
+    labels = disc.labels_
+    assert labels.dtype == np.int64
+    assert labels.min() >= 0 and labels.max() < k
+    nearest, d2 = naive_nearest(X, disc.cluster_centers_)
+    # Ties aside, the bounds never let a point keep a wrong cell.
+    np.testing.assert_allclose(
+        ((X - disc.cluster_centers_[labels]) ** 2).sum(axis=1), d2, rtol=1e-9, atol=1e-12
+    )
+    np.testing.assert_allclose(disc.inertia_, d2.sum(), rtol=1e-9, atol=1e-12)
+    # Strict convergence: every centre is the mean of its cell, and no cell is empty.
+    counts = np.bincount(labels, minlength=k)
+    assert counts.min() >= 1
+    for c in range(k):
+        np.testing.assert_allclose(disc.cluster_centers_[c], X[labels == c].mean(axis=0))
+    np.testing.assert_array_equal(disc.transform(X), nearest if k > 0 else labels)
+
+
+@settings(max_examples=25)
+@given(n=st.integers(50, 400), k=st.integers(2, 60), seed=st.integers(0, 2**16))
+def test_inertia_never_increases_over_iterations(n, k, seed):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, 3))
+    disc = VoronoiDiscretizer(min(k, n), tol=0.0, init="random", rng=seed).fit(X)
+    path = disc.inertia_path_
+    assert path.size == disc.n_iter_ + 1
+    assert np.all(np.diff(path) <= 1e-9 * path[0])
+    assert path[-1] == pytest.approx(disc.inertia_)
+
+
+def test_many_iterations_match_brute_force_on_larger_problem():
+    # Enough cells and points that the neighbour lists, the drift bounds and the KD-tree
+    # fallback are all exercised.
+    rng = np.random.default_rng(3)
+    X = np.tanh(rng.uniform(-1, 1, size=(6000, 3)) @ rng.normal(size=(3, 5)))
+    disc = VoronoiDiscretizer(300, tol=0.0, rng=1).fit(X)
+    _, d2 = naive_nearest(X, disc.cluster_centers_)
+    d_assigned = ((X - disc.cluster_centers_[disc.labels_]) ** 2).sum(axis=1)
+    np.testing.assert_allclose(d_assigned, d2, rtol=1e-9, atol=1e-12)
+    assert disc.n_iter_ > 3
+
+
+def test_inertia_close_to_scikit_learn_kmeans():
+    rng = np.random.default_rng(0)
+    X = np.tanh(rng.uniform(-1, 1, size=(4000, 4)) @ rng.normal(size=(4, 6)))
+    ours = [VoronoiDiscretizer(200, rng=s).fit(X).inertia_ for s in range(3)]
+    theirs = [KMeans(200, n_init=1, random_state=s).fit(X).inertia_ for s in range(3)]
+    assert np.mean(ours) <= 1.01 * np.mean(theirs)
+
+
+def test_recovers_well_separated_points_exactly():
+    rng = np.random.default_rng(1)
+    points = 10.0 * np.array([[i, j] for i in range(4) for j in range(3)], dtype=float)
+    X = points[rng.integers(len(points), size=2000)] + 0.01 * rng.normal(size=(2000, 2))
+    labels = VoronoiDiscretizer(len(points), rng=0).fit_transform(X)
+    truth = naive_nearest(X, points)[0]
+    # Same partition up to relabelling: a bijection between cells and points.
+    pairs = set(zip(labels.tolist(), truth.tolist(), strict=True))
+    assert len(pairs) == len(points)
+
+
+def test_same_rng_same_cells_and_clone_round_trips():
+    X = np.random.default_rng(0).normal(size=(500, 3))
+    a = VoronoiDiscretizer(20, rng=7).fit(X)
+    b = clone(a).fit(X)
+    np.testing.assert_array_equal(a.cluster_centers_, b.cluster_centers_)
+    assert clone(a).get_params() == a.get_params()
+    assert not hasattr(clone(a), "cluster_centers_")
+    c = VoronoiDiscretizer(20, rng=8).fit(X)
+    assert not np.array_equal(a.cluster_centers_, c.cluster_centers_)
+
+
+def test_array_init_is_used():
+    X = np.array([[0.0], [0.1], [10.0], [10.1]])
+    disc = VoronoiDiscretizer(2, init=np.array([[0.0], [10.0]])).fit(X)
+    np.testing.assert_allclose(disc.cluster_centers_.ravel(), [0.05, 10.05])
+
+
+def test_categorical_values_never_share_a_cell_and_cells_are_proportional():
+    rng = np.random.default_rng(2)
+    n = 3000
+    pick = rng.choice(3, size=n, p=[0.6, 0.3, 0.1])
+    X = np.column_stack([rng.normal(size=(n, 2)), np.eye(3)[pick]])
+    disc = VoronoiDiscretizer(30, categorical=[2, 3, 4], rng=0).fit(X)
+    labels = disc.transform(X)
+    np.testing.assert_array_equal(labels, disc.labels_)
+    for c in np.unique(labels):
+        assert len(np.unique(pick[labels == c])) == 1
+    cells_per_pick = [len(np.unique(labels[pick == p])) for p in range(3)]
+    assert sum(cells_per_pick) == 30
+    assert cells_per_pick[0] > cells_per_pick[1] > cells_per_pick[2] >= 1
+    # Centres carry their group's categorical values.
+    centres = disc.cluster_centers_
+    assert set(map(tuple, centres[:, 2:].tolist())) == {tuple(r) for r in np.eye(3).tolist()}
+    # A boolean mask says the same.
+    mask = np.array([False, False, True, True, True])
+    again = VoronoiDiscretizer(30, categorical=mask, rng=0).fit(X)
+    np.testing.assert_array_equal(again.labels_, disc.labels_)
+    with pytest.raises(ValueError, match="categorical values"):
+        disc.transform(np.array([[0.0, 0.0, 1.0, 1.0, 0.0]]))
+
+
+def test_bad_input_is_named():
+    X = np.random.default_rng(0).normal(size=(10, 2))
+    with pytest.raises(ValueError, match="'n_cells' parameter of VoronoiDiscretizer"):
+        VoronoiDiscretizer(0).fit(X)
+    with pytest.raises(TypeError, match="'n_cells'"):
+        VoronoiDiscretizer(2.5).fit(X)
+    with pytest.raises(ValueError, match="'X' contains NaN"):
+        VoronoiDiscretizer(2).fit(np.array([[0.0, np.nan], [1.0, 1.0]]))
+    with pytest.raises(ValueError, match="distinct points \\(3\\)"):
+        VoronoiDiscretizer(4).fit(np.repeat(np.eye(3), 5, axis=0))
+    with pytest.raises(ValueError, match="distinct points \\(3\\)"):
+        VoronoiDiscretizer(4, init="random").fit(np.repeat(np.eye(3), 5, axis=0))
+    with pytest.raises(ValueError, match="number of samples"):
+        VoronoiDiscretizer(11).fit(X)
+    with pytest.raises(NotFittedError, match="not fitted"):
+        VoronoiDiscretizer(2).transform(X)
+    with pytest.raises(ValueError, match="'X' has 3 columns.*fitted on 2"):
+        VoronoiDiscretizer(2, rng=0).fit(X).transform(np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="'init' parameter"):
+        VoronoiDiscretizer(2, init="nonsense").fit(X)
+    with pytest.raises(ValueError, match="'init' parameter.*shape"):
+        VoronoiDiscretizer(2, init=np.zeros((3, 2))).fit(X)
+    with pytest.raises(ValueError, match="'tol'"):
+        VoronoiDiscretizer(2, tol=-1.0).fit(X)
+    with pytest.raises(ValueError, match="'categorical'"):
+        VoronoiDiscretizer(2, categorical=[5]).fit(X)
+
+
+def test_seeding_kernel_returns_distinct_rows_and_their_nearest_seed():
+    rng = np.random.default_rng(4)
+    X = np.ascontiguousarray(rng.normal(size=(700, 3)))
+    uniforms = rng.random((50, 4))
+    chosen, nearest, dist = kern.kmeanspp_seed(X, 50, 5, uniforms, 16, 8)
+    assert chosen[0] == 5 and len(set(chosen.tolist())) == 50
+    idx, d2 = naive_nearest(X, X[chosen])
+    np.testing.assert_allclose(dist, d2)
+    np.testing.assert_array_equal(chosen[nearest], chosen[idx])
+
+
+def test_grid_matches_a_digitize_reference():
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 3, size=(400, 3))
+    grid = GridDiscretizer(n_bins=[2, 3, 4]).fit(X)
+    labels = grid.transform(X)
+    lo, hi = X.min(axis=0), X.max(axis=0)
+    ref = []
+    for j, b in enumerate([2, 3, 4]):
+        edges = np.linspace(lo[j], hi[j], b + 1)[1:-1]
+        ref.append(np.digitize(X[:, j], edges))
+    expected = np.ravel_multi_index(ref, (2, 3, 4))
+    np.testing.assert_array_equal(labels, expected)
+    assert grid.n_cells_ == 24 and labels.dtype == np.int64
+    # Values outside the bounds go to the edge bins.
+    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).transform(
+        [[-5.0], [9.0]]
+    ).tolist() == [0, 1]
+    with pytest.raises(ValueError, match="'n_bins'"):
+        GridDiscretizer(n_bins=[2, 3]).fit(X)
+    with pytest.raises(ValueError, match="'bounds'"):
+        GridDiscretizer(bounds=[[0, 1]]).fit(X)
+    with pytest.raises(NotFittedError):
+        GridDiscretizer().transform(X)
+    with pytest.raises(ValueError, match="2\\*\\*62"):
+        GridDiscretizer(n_bins=10**7).fit(rng.normal(size=(5, 3)))
+
+
+def test_empty_cell_is_moved_onto_the_farthest_point():
+    X = np.array([[0.0], [1.0], [2.0], [9.0]])
+    # The centre at 100 attracts no point; it must take the point farthest from its centre.
+    disc = VoronoiDiscretizer(2, init=np.array([[1.0], [100.0]]), tol=0.0).fit(X)
+    np.testing.assert_allclose(np.sort(disc.cluster_centers_.ravel()), [1.0, 9.0])
+    assert np.bincount(disc.labels_).tolist() in ([3, 1], [1, 3])
