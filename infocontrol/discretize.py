@@ -27,7 +27,7 @@ _SEED_GROUP = 8
 # Nearest other centres searched per point before falling back to an exact KD-tree query.
 _N_NEIGHBOURS = 16
 # Neighbour lists are rebuilt once the centres have moved by this fraction of their radius.
-_REFRESH = 0.05
+_REFRESH = 0.2
 
 
 def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
@@ -121,7 +121,7 @@ def _nearest_two(tree: cKDTree, X: np.ndarray, n_centers: int):
 def _neighbour_lists(tree: cKDTree, centers: np.ndarray):
     """Nearest other centres of every centre (by distance), and the radius the list covers."""
     m = min(centers.shape[0] - 1, _N_NEIGHBOURS)
-    dist, index = tree.query(centers, k=m + 1)
+    dist, index = tree.query(centers, k=m + 1, workers=-1)
     neighbours = np.ascontiguousarray(index[:, 1:], dtype=np.int64)
     neighbour_dist = np.ascontiguousarray(dist[:, 1:])
     # With every other centre in the list, nothing lies outside it.
