@@ -121,11 +121,16 @@ def _nearest_two(tree: cKDTree, X: np.ndarray, n_centers: int):
 def _neighbour_lists(tree: cKDTree, centers: np.ndarray):
     """Nearest other centres of every centre (by distance), and the radius the list covers."""
     m = min(centers.shape[0] - 1, _N_NEIGHBOURS)
+    k = centers.shape[0]
     dist, index = tree.query(centers, k=m + 1, workers=-1)
-    neighbours = np.ascontiguousarray(index[:, 1:], dtype=np.int64)
-    neighbour_dist = np.ascontiguousarray(dist[:, 1:])
-    # With every other centre in the list, nothing lies outside it.
-    radius = np.full(centers.shape[0], np.inf) if m == centers.shape[0] - 1 else dist[:, -1]
+    # Drop each centre itself by index, not by position: a coincident centre may come first.
+    drop = index == np.arange(k)[:, None]
+    drop[~drop.any(axis=1), -1] = True
+    neighbours = np.ascontiguousarray(index[~drop].reshape(k, m), dtype=np.int64)
+    neighbour_dist = np.ascontiguousarray(dist[~drop].reshape(k, m))
+    # Every centre outside the list is at least as far as the last one queried; with every
+    # other centre in the list, nothing lies outside it.
+    radius = np.full(k, np.inf) if m == k - 1 else dist[:, -1]
     return neighbours, neighbour_dist, np.ascontiguousarray(radius)
 
 

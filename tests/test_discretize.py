@@ -209,3 +209,14 @@ def test_empty_cell_is_moved_onto_the_farthest_point():
     disc = VoronoiDiscretizer(2, init=np.array([[1.0], [100.0]]), tol=0.0).fit(X)
     np.testing.assert_allclose(np.sort(disc.cluster_centers_.ravel()), [1.0, 9.0])
     assert np.bincount(disc.labels_).tolist() in ([3, 1], [1, 3])
+
+
+def test_coincident_initial_centres_still_end_in_a_valid_partition():
+    rng = np.random.default_rng(6)
+    X = rng.normal(size=(400, 2))
+    init = np.repeat(X[:5], 2, axis=0)  # every centre given twice
+    disc = VoronoiDiscretizer(10, init=init, tol=0.0).fit(X)
+    _, d2 = naive_nearest(X, disc.cluster_centers_)
+    assigned = ((X - disc.cluster_centers_[disc.labels_]) ** 2).sum(axis=1)
+    np.testing.assert_allclose(assigned, d2, rtol=1e-9, atol=1e-12)
+    assert np.bincount(disc.labels_, minlength=10).min() >= 1
