@@ -25,7 +25,7 @@ _OWNER = "VoronoiDiscretizer"
 _SEED_BLOCK = 16
 _SEED_GROUP = 8
 # Nearest other centres searched per point before falling back to an exact KD-tree query.
-_N_NEIGHBOURS = 16
+_N_NEIGHBOURS = 48
 # Neighbour lists are rebuilt once the centres have moved by this fraction of their radius.
 _REFRESH = 0.2
 
@@ -152,8 +152,7 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
         lower = np.zeros(X.shape[0])  # unknown: every point gets checked once
     if n_centers > 1:
         neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
-        radius = list_radius
-        moved, moved_most = np.zeros(n_centers), 0.0
+        radius, list_centers = list_radius, centers
     path = [float(_kern.squared_distance_to_assigned(X, centers, labels).sum())]
     n_iter = 0
     for n_iter in range(1, max_iter + 1):  # noqa: B007 - n_iter is reported after the loop
@@ -184,15 +183,17 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
         if n_centers > 1:
             local_drift = drift[neighbours].max(axis=1)
             old_radius = radius
-            moved += drift
-            moved_most += drift.max()
+            # Displacement since the lists were made (not the path length: centres that
+            # oscillate keep their lists useful).
+            moved = np.sqrt(((centers - list_centers) ** 2).sum(axis=1))
+            moved_most = moved.max()
             if moved_most > _REFRESH * np.median(list_radius):
                 tree = cKDTree(centers)
                 neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
-                radius, moved[:], moved_most = list_radius, 0.0, 0.0
+                radius, list_centers = list_radius, centers
             else:
-                # Keep the lists; a centre outside c's list can have come closer by at most
-                # c's own movement plus the largest movement, summed since the lists were made.
+                # Keep the lists; a centre outside c's list can have come closer to c by at
+                # most the displacement of c plus the largest displacement of any centre.
                 tree = None
                 _kern.refresh_neighbour_distances(centers, neighbours, neighbour_dist)
                 radius = list_radius - moved - moved_most
