@@ -20,8 +20,8 @@ from infocontrol.exceptions import NotFittedError
 __all__ = ["VoronoiDiscretizer", "GridDiscretizer"]
 
 _OWNER = "VoronoiDiscretizer"
-# Rows per block and blocks per group of the k-means++ seeding kernel (two levels of bounding
-# balls: a seed visits O(n / (block * group) + group + block) balls and rows).
+# Rows per block, and children per node above it, of the three levels of bounding balls the
+# k-means++ seeding kernel walks (blocks, groups, super-groups).
 _SEED_BLOCK = 16
 _SEED_GROUP = 8
 # Nearest other centres searched per point before falling back to an exact KD-tree query.
@@ -276,11 +276,18 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
 
     Notes
     -----
-    Each iteration moves every centre to the mean of its cell and reassigns points. Hamerly's
-    bounds (an upper bound on the distance to the own centre, a lower bound on the distance to any
-    other) skip the points that cannot change cell; only the rest are queried in a KD-tree of the
-    centres (``scipy.spatial.cKDTree``, all cores). Memory is O(n_samples + n_cells) times
-    n_features: no n_samples x n_cells matrix is ever formed. Distances are Euclidean in the units
+    Seeding is scikit-learn's greedy k-means++ (2 + ln k candidates per centre, the best
+    kept); it visits only the blocks of points, in KD-tree order, whose bounding balls a new
+    centre can bring closer. Each Lloyd iteration moves every centre to the mean of its cell and
+    reassigns points: drift bounds (an upper bound on the distance to the own centre, a lower
+    bound on the distance to any other, moved by each centre's drift and by the largest drift
+    among its neighbours) skip the points that cannot change cell; the rest search the 48
+    nearest centres of their own centre, and the few that this does not settle are queried
+    exactly in a KD-tree of the centres (``scipy.spatial.cKDTree``, all cores). Labels are
+    exactly the nearest centres (tested against brute force). Memory is O(n_samples + n_cells)
+    times n_features: no n_samples x n_cells matrix is ever formed. In data without
+    low-dimensional structure (e.g. a 7-D Gaussian cloud) the pruning saves little and the
+    cost approaches O(n_samples n_cells n_features) per pass, like scikit-learn's. Distances are Euclidean in the units
     of ``X``: standardise features with different units first. Labels are int64 in
     [0, n_cells).
 
