@@ -196,6 +196,21 @@ def test_known_truth_mdp_200_samples_per_state(synthetic_mdp):
     assert abs(jack - truth) / truth < 0.03
 
 
+def test_known_truth_mdp_20_samples_per_state(synthetic_mdp):
+    # The reference paper's regime: ~1 sample per (state, action). Plug-in is far too high,
+    # the shuffle correction far too low; the README's table lists the rest.
+    neighbours, P, truth = synthetic_mdp
+    s, a, sp = naive.sample_mdp(neighbours, P, 20, np.random.default_rng(2))
+    ci = ic.control_information(s, a, sp)
+    assert ci.mean_samples_per_state == 20
+    assert ci.mean_samples_per_state_action < 2  # ~12 of 17 actions seen per state
+    assert (ci.expected - truth) / truth > 0.15
+    shuffled = ic.control_information(s, a, sp, correction="shuffle", rng=0).expected
+    assert shuffled < 0.5 * truth
+    grassberger = ic.control_information(s, a, sp, estimator="grassberger").expected
+    assert abs(grassberger - truth) < abs(ci.expected - truth)
+
+
 # --- validation --------------------------------------------------------------------------------
 
 
@@ -333,3 +348,23 @@ def test_nsb_with_given_alphabet_in_mutual_information():
     assert abs(low) < 0.1
     with pytest.raises(ValueError, match="'alphabet_size' parameter must be an int in the range"):
         ic.mutual_information(x, y, estimator="nsb", alphabet_size=3)
+
+
+COMBINATIONS = [
+    (e, c)
+    for e in ic.ENTROPY_ESTIMATORS
+    for c in (None, *ic.MI_CORRECTIONS)
+    if not (c == "panzeri_treves" and e != "plugin")
+]
+
+
+@pytest.mark.parametrize("estimator, correction", COMBINATIONS)
+@settings(max_examples=10)
+@given(sas=transitions(max_n=60))
+def test_every_combination_is_finite_on_tiny_data(estimator, correction, sas):
+    s, a, sp = sas
+    ci = ic.control_information(s, a, sp, estimator=estimator, correction=correction, rng=0)
+    assert np.isfinite(ci.expected)
+    visited = ci.per_state.visits.values > 0
+    assert np.all(np.isfinite(ci.per_state.mutual_information.values[visited]))
+    assert np.all(np.isnan(ci.per_state.mutual_information.values[~visited]))
