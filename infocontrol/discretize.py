@@ -287,9 +287,9 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     exactly the nearest centres (tested against brute force). Memory is O(n_samples + n_cells)
     times n_features: no n_samples x n_cells matrix is ever formed. In data without
     low-dimensional structure (e.g. a 7-D Gaussian cloud) the pruning saves little and the
-    cost approaches O(n_samples n_cells n_features) per pass, like scikit-learn's. Distances are Euclidean in the units
-    of ``X``: standardise features with different units first. Labels are int64 in
-    [0, n_cells).
+    cost approaches O(n_samples n_cells n_features) per pass, like scikit-learn's. Distances
+    are Euclidean in the units of ``X``: standardise features with different units first.
+    Labels are int64 in [0, n_cells).
 
     References
     ----------
