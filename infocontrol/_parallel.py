@@ -105,8 +105,8 @@ def map_units(
     """
     units = list(units)
     pool, owned = resolve_executor(executor, n_jobs)
-    bar = tqdm(total=len(units), disable=not progress, desc=desc, leave=False)
     if pool is None:
+        bar = tqdm(total=len(units), disable=not progress, desc=desc, leave=False)
         try:
             for i, unit in enumerate(units):
                 result = fn(unit)
@@ -118,15 +118,20 @@ def map_units(
     payload = cloudpickle.dumps(fn)
     futures: dict = {}
     clean = False
+    bar = None
     try:
         futures = {pool.submit(_call_pickled, payload, unit): i for i, unit in enumerate(units)}
+        # The bar (and tqdm's monitor thread) only after the submissions, which fork the
+        # workers of a local pool: no thread of ours is alive at fork time.
+        bar = tqdm(total=len(units), disable=not progress, desc=desc, leave=False)
         for future in cf.as_completed(futures):
             result = future.result()
             bar.update()
             yield futures[future], result
         clean = True
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
         if not clean:
             for future in futures:
                 future.cancel()
