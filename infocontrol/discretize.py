@@ -20,8 +20,8 @@ from infocontrol.exceptions import NotFittedError
 __all__ = ["VoronoiDiscretizer", "GridDiscretizer"]
 
 _OWNER = "VoronoiDiscretizer"
-# Rows per block, and children per node above it, of the three levels of bounding balls the
-# k-means++ seeding kernel walks (blocks, groups, super-groups).
+# Leaf size of the KD-tree whose leaves are the blocks of the k-means++ seeding kernel, and
+# children per node of the two levels of bounding balls above them (groups, super-groups).
 _SEED_BLOCK = 16
 _SEED_GROUP = 8
 # Nearest other centres searched per point before falling back to an exact KD-tree query.
@@ -76,16 +76,33 @@ def _allocate_cells(group_sizes: np.ndarray, n_cells: int) -> np.ndarray:
     return alloc
 
 
+def _leaf_ranges(tree: cKDTree):
+    """Row ranges of the leaves of a KD-tree, in the order of ``tree.indices``."""
+    starts, stops = [], []
+    stack = [tree.tree]
+    while stack:
+        node = stack.pop()
+        if node.split_dim == -1:
+            starts.append(node.start_idx)
+            stops.append(node.end_idx)
+        else:
+            stack.append(node.greater)
+            stack.append(node.lesser)
+    return np.asarray(starts, dtype=np.int64), np.asarray(stops, dtype=np.int64)
+
+
 def _kmeans_plusplus(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> np.ndarray:
     # Leaf order of a KD-tree makes consecutive rows neighbours, so the seeding kernel can skip
     # whole blocks of rows that a new seed cannot bring closer.
-    order = cKDTree(X, leafsize=16, balanced_tree=False).indices
+    tree = cKDTree(X, leafsize=_SEED_BLOCK, balanced_tree=False)
+    order = tree.indices
     ordered = np.ascontiguousarray(X[order])
+    b_start, b_stop = _leaf_ranges(tree)
     n_trials = 2 + int(np.log(n_cells))  # scikit-learn's greedy k-means++
     first = int(gen.integers(X.shape[0]))
     uniforms = gen.random((n_cells, n_trials))
     chosen, nearest, dist2 = _kern.kmeanspp_seed(
-        ordered, n_cells, first, uniforms, _SEED_BLOCK, _SEED_GROUP
+        ordered, n_cells, first, uniforms, b_start, b_stop, _SEED_GROUP
     )
     if chosen[-1] < 0:
         n_distinct = np.unique(X, axis=0).shape[0]

@@ -166,10 +166,13 @@ def test_bad_input_is_named():
 
 
 def test_seeding_kernel_returns_distinct_rows_and_their_nearest_seed():
+    # Rows in random order: the pruning must stay exact however loose the bounding balls.
     rng = np.random.default_rng(4)
     X = np.ascontiguousarray(rng.normal(size=(700, 3)))
     uniforms = rng.random((50, 4))
-    chosen, nearest, dist = kern.kmeanspp_seed(X, 50, 5, uniforms, 16, 8)
+    starts = np.arange(0, 700, 16)
+    stops = np.minimum(starts + 16, 700)
+    chosen, nearest, dist = kern.kmeanspp_seed(X, 50, 5, uniforms, starts, stops, 8)
     assert chosen[0] == 5 and len(set(chosen.tolist())) == 50
     idx, d2 = naive_nearest(X, X[chosen])
     np.testing.assert_allclose(dist, d2)

@@ -102,14 +102,14 @@ def _refresh(values, start, stop, sums, maxima, node, leaf):
 
 
 @njit(**JIT)
-def kmeanspp_seed(X, n_centers, first, uniforms, block, fanout):
+def kmeanspp_seed(X, n_centers, first, uniforms, b_start, b_stop, fanout):
     """Indices of ``n_centers`` greedy k-means++ seeds (D^2 sampling, Arthur & Vassilvitskii).
 
-    ``X`` must be in a spatially coherent row order (e.g. the leaf order of a KD-tree): rows are
-    cut into blocks of ``block`` rows, blocks into groups and groups into super-groups of
-    ``fanout`` each. Every node keeps a bounding ball and the sum and maximum of the squared
-    distances to the nearest seed below it, so a new seed only visits the balls it can
-    improve. ``first`` is the index of the first seed; ``uniforms[j, trial]`` in [0, 1) draws
+    ``X`` must be in a spatially coherent row order (the leaf order of a KD-tree): rows are
+    cut into blocks [b_start[b], b_stop[b]) (the tree's leaves), consecutive blocks into groups
+    and groups into super-groups of ``fanout`` each. Every node keeps a bounding ball and the
+    sum and maximum of the squared distances to the nearest seed below it, so a new seed only
+    visits the balls it can improve. ``first`` is the index of the first seed; ``uniforms[j, trial]`` in [0, 1) draws
     candidate ``trial`` of seed j; of the candidates, the one that lowers the potential most is
     kept (scikit-learn's greedy variant). All randomness comes from the caller. Memory O(n).
     Returns the seed indices (-1 from the first seed that found no point with positive
@@ -117,7 +117,6 @@ def kmeanspp_seed(X, n_centers, first, uniforms, block, fanout):
     """
     n, d = X.shape
     n_trials = uniforms.shape[1]
-    b_start, b_stop = _ranges(n, block)
     g_start, g_stop = _ranges(b_start.size, fanout)
     s_start, s_stop = _ranges(g_start.size, fanout)
     b_centre, b_radius = _bounding_spheres(X, b_start, b_stop)
