@@ -111,9 +111,10 @@ def kmeanspp_seed(X, n_centers, first, uniforms, b_start, b_stop, fanout):
     sum and maximum of the squared distances to the nearest seed below it, so a new seed only
     visits the balls it can improve. ``first`` is the index of the first seed;
     ``uniforms[j, trial]`` in [0, 1) draws candidate ``trial`` of seed j; of the candidates, the
-    one that lowers the potential most is kept (scikit-learn's greedy variant). All randomness comes from the caller. Memory O(n).
-    Returns the seed indices (-1 from the first seed that found no point with positive
-    distance left), the nearest seed (0..n_centers-1) of every row and the squared distance.
+    one that lowers the potential most is kept (scikit-learn's greedy variant). All randomness
+    comes from the caller. Memory O(n). Returns the seed indices (-1 from the first seed that
+    found no point with positive distance left), the nearest seed (0..n_centers-1) of every
+    row and the squared distance to it.
     """
     n, d = X.shape
     n_trials = uniforms.shape[1]
