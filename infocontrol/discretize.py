@@ -20,14 +20,14 @@ from infocontrol.exceptions import NotFittedError
 __all__ = ["VoronoiDiscretizer", "GridDiscretizer"]
 
 _OWNER = "VoronoiDiscretizer"
-# Rows per block and blocks per group of the k-means++ seeding kernel (two levels of bounding
-# balls: a seed visits O(n / (block * group) + group + block) balls and rows).
+# Leaf size of the KD-tree whose leaves are the blocks of the k-means++ seeding kernel, and
+# children per node of the two levels of bounding balls above them (groups, super-groups).
 _SEED_BLOCK = 16
 _SEED_GROUP = 8
 # Nearest other centres searched per point before falling back to an exact KD-tree query.
-_N_NEIGHBOURS = 16
+_N_NEIGHBOURS = 48
 # Neighbour lists are rebuilt once the centres have moved by this fraction of their radius.
-_REFRESH = 0.05
+_REFRESH = 0.2
 
 
 def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
@@ -76,16 +76,33 @@ def _allocate_cells(group_sizes: np.ndarray, n_cells: int) -> np.ndarray:
     return alloc
 
 
+def _leaf_ranges(tree: cKDTree):
+    """Row ranges of the leaves of a KD-tree, in the order of ``tree.indices``."""
+    starts, stops = [], []
+    stack = [tree.tree]
+    while stack:
+        node = stack.pop()
+        if node.split_dim == -1:
+            starts.append(node.start_idx)
+            stops.append(node.end_idx)
+        else:
+            stack.append(node.greater)
+            stack.append(node.lesser)
+    return np.asarray(starts, dtype=np.int64), np.asarray(stops, dtype=np.int64)
+
+
 def _kmeans_plusplus(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> np.ndarray:
     # Leaf order of a KD-tree makes consecutive rows neighbours, so the seeding kernel can skip
     # whole blocks of rows that a new seed cannot bring closer.
-    order = cKDTree(X, leafsize=16, balanced_tree=False).indices
+    tree = cKDTree(X, leafsize=_SEED_BLOCK, balanced_tree=False)
+    order = tree.indices
     ordered = np.ascontiguousarray(X[order])
+    b_start, b_stop = _leaf_ranges(tree)
     n_trials = 2 + int(np.log(n_cells))  # scikit-learn's greedy k-means++
     first = int(gen.integers(X.shape[0]))
     uniforms = gen.random((n_cells, n_trials))
     chosen, nearest, dist2 = _kern.kmeanspp_seed(
-        ordered, n_cells, first, uniforms, _SEED_BLOCK, _SEED_GROUP
+        ordered, n_cells, first, uniforms, b_start, b_stop, _SEED_GROUP
     )
     if chosen[-1] < 0:
         n_distinct = np.unique(X, axis=0).shape[0]
@@ -121,11 +138,16 @@ def _nearest_two(tree: cKDTree, X: np.ndarray, n_centers: int):
 def _neighbour_lists(tree: cKDTree, centers: np.ndarray):
     """Nearest other centres of every centre (by distance), and the radius the list covers."""
     m = min(centers.shape[0] - 1, _N_NEIGHBOURS)
-    dist, index = tree.query(centers, k=m + 1)
-    neighbours = np.ascontiguousarray(index[:, 1:], dtype=np.int64)
-    neighbour_dist = np.ascontiguousarray(dist[:, 1:])
-    # With every other centre in the list, nothing lies outside it.
-    radius = np.full(centers.shape[0], np.inf) if m == centers.shape[0] - 1 else dist[:, -1]
+    k = centers.shape[0]
+    dist, index = tree.query(centers, k=m + 1, workers=-1)
+    # Drop each centre itself by index, not by position: a coincident centre may come first.
+    drop = index == np.arange(k)[:, None]
+    drop[~drop.any(axis=1), -1] = True
+    neighbours = np.ascontiguousarray(index[~drop].reshape(k, m), dtype=np.int64)
+    neighbour_dist = np.ascontiguousarray(dist[~drop].reshape(k, m))
+    # Every centre outside the list is at least as far as the last one queried; with every
+    # other centre in the list, nothing lies outside it.
+    radius = np.full(k, np.inf) if m == k - 1 else dist[:, -1]
     return neighbours, neighbour_dist, np.ascontiguousarray(radius)
 
 
@@ -147,8 +169,7 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
         lower = np.zeros(X.shape[0])  # unknown: every point gets checked once
     if n_centers > 1:
         neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
-        radius = list_radius
-        moved, moved_most = np.zeros(n_centers), 0.0
+        radius, list_centers = list_radius, centers
     path = [float(_kern.squared_distance_to_assigned(X, centers, labels).sum())]
     n_iter = 0
     for n_iter in range(1, max_iter + 1):  # noqa: B007 - n_iter is reported after the loop
@@ -179,15 +200,17 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
         if n_centers > 1:
             local_drift = drift[neighbours].max(axis=1)
             old_radius = radius
-            moved += drift
-            moved_most += drift.max()
+            # Displacement since the lists were made (not the path length: centres that
+            # oscillate keep their lists useful).
+            moved = np.sqrt(((centers - list_centers) ** 2).sum(axis=1))
+            moved_most = moved.max()
             if moved_most > _REFRESH * np.median(list_radius):
                 tree = cKDTree(centers)
                 neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
-                radius, moved[:], moved_most = list_radius, 0.0, 0.0
+                radius, list_centers = list_radius, centers
             else:
-                # Keep the lists; a centre outside c's list can have come closer by at most
-                # c's own movement plus the largest movement, summed since the lists were made.
+                # Keep the lists; a centre outside c's list can have come closer to c by at
+                # most the displacement of c plus the largest displacement of any centre.
                 tree = None
                 _kern.refresh_neighbour_distances(centers, neighbours, neighbour_dist)
                 radius = list_radius - moved - moved_most
@@ -270,13 +293,20 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
 
     Notes
     -----
-    Each iteration moves every centre to the mean of its cell and reassigns points. Hamerly's
-    bounds (an upper bound on the distance to the own centre, a lower bound on the distance to any
-    other) skip the points that cannot change cell; only the rest are queried in a KD-tree of the
-    centres (``scipy.spatial.cKDTree``, all cores). Memory is O(n_samples + n_cells) times
-    n_features: no n_samples x n_cells matrix is ever formed. Distances are Euclidean in the units
-    of ``X``: standardise features with different units first. Labels are int64 in
-    [0, n_cells).
+    Seeding is scikit-learn's greedy k-means++ (2 + ln k candidates per centre, the best
+    kept); it visits only the blocks of points, in KD-tree order, whose bounding balls a new
+    centre can bring closer. Each Lloyd iteration moves every centre to the mean of its cell and
+    reassigns points: drift bounds (an upper bound on the distance to the own centre, a lower
+    bound on the distance to any other, moved by each centre's drift and by the largest drift
+    among its neighbours) skip the points that cannot change cell; the rest search the 48
+    nearest centres of their own centre, and the few that this does not settle are queried
+    exactly in a KD-tree of the centres (``scipy.spatial.cKDTree``, all cores). Labels are
+    exactly the nearest centres (tested against brute force). Memory is O(n_samples + n_cells)
+    times n_features: no n_samples x n_cells matrix is ever formed. In data without
+    low-dimensional structure (e.g. a 7-D Gaussian cloud) the pruning saves little and the
+    cost approaches O(n_samples n_cells n_features) per pass, like scikit-learn's. Distances
+    are Euclidean in the units of ``X``: standardise features with different units first.
+    Labels are int64 in [0, n_cells).
 
     References
     ----------
