@@ -43,6 +43,7 @@ if str(ROOT) not in sys.path:  # run from a source checkout without installing
     sys.path.insert(0, str(ROOT))
 
 import infocontrol as ic  # noqa: E402
+from domains.mediated import FRAMES, SCENARIOS, MediatedInteractionEnv  # noqa: E402
 from infocontrol.learning import RBF, FixedSparse, QLambda, run_learning  # noqa: E402
 
 # The paper's Table 1 (R_global, M in nats), for the side-by-side comparison.
@@ -63,7 +64,6 @@ PAPER_FIGURE = {
     "goal_hook_fixpoint": "2f",
 }
 PICK_COLUMNS = (6, 7, 8, 9, 10)  # the one-hot pick in the 11-D observation
-SCENARIO_IDS = ("single", "mediated", "mixed")
 REPRESENTATION_IDS = ("rbf", "fsr")
 
 
@@ -77,16 +77,9 @@ class Config:
     """Root of every random number: each unit's seed is spawned from SeedSequence(seed)."""
     out: str = "results/quick"
     """Directory of the finished units, the assembled netCDF files, table1.md and figures."""
-    frames: tuple[str, ...] = (
-        "world",
-        "centroid_fixpoint",
-        "fixpoint_fixpoint",
-        "disc_hook_goal",
-        "disc_hook_fixpoint",
-        "goal_hook_fixpoint",
-    )
-    """Action sets compared (names of domains.mediated.FRAMES)."""
-    scenarios: tuple[str, ...] = ("single", "mediated", "mixed")
+    frames: tuple[str, ...] = tuple(FRAMES)
+    """Action sets compared (names of domains.mediated.FRAMES, the paper's 2a-2f)."""
+    scenarios: tuple[str, ...] = SCENARIOS
     """Learning scenarios summed into R_global."""
     representations: tuple[str, ...] = ("rbf", "fsr")
     """Function approximators summed into R_global: Gaussian RBF and fixed sparse (FSR)."""
@@ -226,8 +219,6 @@ def unit_seed(seed: int, *key: int) -> np.random.SeedSequence:
 
 
 def make_env(cfg: dict, frame: str, scenario: str):
-    from domains.mediated import MediatedInteractionEnv
-
     return MediatedInteractionEnv(
         frame=frame,
         scenario=scenario,
@@ -345,7 +336,7 @@ def learning_unit(cfg: dict, frame: str, scenario: str, representation: str, run
     """One learning run: Q(lambda) on ``frame`` x ``scenario`` x ``representation``."""
     t0 = time.perf_counter()
     # Fixed indices (not positions in cfg lists), so a unit's seed never depends on the grid.
-    s_i, r_i = SCENARIO_IDS.index(scenario), REPRESENTATION_IDS.index(representation)
+    s_i, r_i = SCENARIOS.index(scenario), REPRESENTATION_IDS.index(representation)
     rep_seed, agent_seed, env_seed = unit_seed(cfg["seed"], LEARN, s_i, r_i, run).spawn(3)
     env = make_env(cfg, frame, scenario)
     low, high = env.observation_space.low, env.observation_space.high
