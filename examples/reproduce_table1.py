@@ -588,8 +588,8 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
         "rank",
     ]
     lines = []
-    if command:
-        lines += [f"Produced by `{command}`.", ""]
+    if command:  # a bare command is quoted; a sentence with its own quoting is kept
+        lines += [f"Produced by {command if '`' in command else f'`{command}`'}.", ""]
     r_max = 10 * len(cfg["scenarios"]) * len(cfg["representations"]) * cfg["n_checkpoints"]
     lines += [
         f"Scale: {cfg['mi_runs']} MI runs x {cfg['mi_transitions']:,} random-walk tuples, "
@@ -662,8 +662,9 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Dataset) -> list:
-    """Fig. 3 (learning curves per scenario x representation) and M against R_global."""
+def write_figures(out: Path, mi, learn, summary, *, domain_figures: bool = True) -> list:
+    """Fig. 3 (learning curves per scenario x representation), M against R_global, and (with
+    ``domain_figures``) the world and the frames (Figs. 1 and 2)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -711,6 +712,8 @@ def write_figures(out: Path, mi: xr.Dataset, learn: xr.Dataset, summary: xr.Data
     fig.savefig(paths[-1], dpi=110)
     plt.close(fig)
 
+    if not domain_figures:
+        return paths
     # The world (Fig. 1) and the six frames (Fig. 2), drawn by the domain's own script.
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import draw_domain

@@ -86,13 +86,17 @@ def regenerate(results: Path) -> str:
         mi.to_netcdf(results / "mutual_information.nc")
         learn.to_netcdf(results / "learning_curves.nc")
     summary = rt.summarize(cfg, mi, learn)
-    command = f"python paper/make_paper.py --results {results.relative_to(ROOT)}"
+    rel_root = results.relative_to(ROOT)
+    command = (
+        f"`python examples/reproduce_table1.py --scale {results.name} --out {rel_root}` "
+        f"(the results), then `python paper/make_paper.py` (this table)"
+    )
     table = rt.table1_markdown(summary, command=command)
     if note:
         table = note + "\n\n" + table
     (results / "table1.md").write_text(table)
     summary.to_netcdf(results / "table1.nc")
-    rt.write_figures(results, mi, learn, summary)
+    rt.write_figures(results, mi, learn, summary, domain_figures=False)  # Figs. 1-2: figures/
     rel = results.relative_to(PAPER)
     return (
         f"### Scale `{results.name}`\n\n{table}\n"
