@@ -98,11 +98,38 @@ def regenerate(results: Path) -> str:
     summary.to_netcdf(results / "table1.nc")
     rt.write_figures(results, mi, learn, summary, domain_figures=False)  # Figs. 1-2: figures/
     rel = results.relative_to(PAPER)
+    agreement = agreement_table(summary)
     return (
         f"### Scale `{results.name}`\n\n{table}\n"
+        f"#### Does M identify the best and the worst frame?\n\n{agreement}\n"
         f"![Learning curves ({results.name})]({rel}/learning_curves.png)\n\n"
         f"![M against R_global ({results.name})]({rel}/mi_vs_rglobal.png)\n"
     )
+
+
+def agreement_table(summary) -> str:
+    """For each M estimate: the frames it ranks first and last, and their places by R_global,
+    and the frames whose R_global +- 1 SEM bars overlap theirs."""
+    frames = [str(f) for f in summary.frame.values]
+    r, r_sem = summary["r_global"].values, summary["r_global_sem"].values
+    r_rank = summary["r_global_rank"].values
+
+    def tied(i):
+        return [frames[j] for j in range(len(frames))
+                if j != i and abs(r[j] - r[i]) <= r_sem[j] + r_sem[i]]  # fmt: skip
+
+    lines = ["| M estimate | best by M | its R_global rank | worst by M | its R_global rank | "
+             "Spearman rho |", "|---|---|---|---|---|---|"]  # fmt: skip
+    for k, est in enumerate(summary.estimate.values):
+        m_rank = summary["mutual_information_rank"].values[:, k]
+        best, worst = int(m_rank.argmin()), int(m_rank.argmax())
+        cell = []
+        for i in (best, worst):
+            ties = tied(i)
+            cell.append(f"{r_rank[i]}" + (f" (1-SEM bars overlap {', '.join(ties)})" if ties else ""))
+        lines.append(f"| {est} | {frames[best]} | {cell[0]} | {frames[worst]} | {cell[1]} | "
+                     f"{summary['spearman'].values[k]:.2f} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def replace_block(text: str, name: str, body: str) -> str:
