@@ -253,7 +253,7 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
         shared = fit(np.vstack([w["obs"] for w in walks]))
     results = []
     for w in walks:
-        disc = shared or fit(w["obs"])
+        disc = shared if shared is not None else fit(w["obs"])
         s, s_next = disc.transform(w["obs"]), disc.transform(w["nxt"])
         row = {"empty_cell_fraction": float(1.0 - np.unique(s).size / n_cells)}
         for k, name in enumerate(cfg["estimates"]):
@@ -266,6 +266,8 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
                 correction=corr,
                 n_states=n_cells,
                 n_actions=17,
+                # A SeedSequence counts its spawns: every call hands out fresh children, so each
+                # (walk, estimate) gets its own stream, the same in every process.
                 rng=est_seed.spawn(len(cfg["estimates"]))[k],
             )
             row[name] = ci.expected
