@@ -185,10 +185,61 @@ PRESETS = {
 
 
 def make_config(scale: str = "quick", **overrides) -> Config:
-    """The preset ``scale`` with ``overrides`` applied (unknown names raise TypeError)."""
+    """The preset ``scale`` with ``overrides`` applied and checked.
+
+    Unknown field names raise TypeError; bad values raise ValueError naming the field, here
+    rather than later inside a worker.
+    """
     if scale not in PRESETS:
         raise ValueError(f"The 'scale' must be one of {tuple(PRESETS)}. Got {scale!r} instead.")
-    return Config(scale=scale, **{**PRESETS[scale], **overrides})
+    cfg = Config(scale=scale, **{**PRESETS[scale], **overrides})
+    # Numbers are cast so that e.g. a0=1 and a0=1.0 give the same unit keys.
+    for f in dataclasses.fields(Config):
+        default, value = getattr(Config, f.name, None), getattr(cfg, f.name)
+        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            setattr(cfg, f.name, float(value))
+    cfg.rbf_resolution = tuple(float(r) for r in cfg.rbf_resolution)
+
+    def subset(name, allowed):
+        values = getattr(cfg, name)
+        bad = [v for v in values if v not in allowed]
+        if bad or not values or len(set(values)) != len(values):
+            raise ValueError(
+                f"The '{name}' option takes distinct values among {tuple(allowed)}. "
+                f"Got {values!r} instead."
+            )
+
+    subset("frames", tuple(FRAMES))
+    subset("scenarios", SCENARIOS)
+    subset("representations", REPRESENTATION_IDS)
+    if cfg.mi_scenario not in SCENARIOS:
+        raise ValueError(
+            f"The 'mi_scenario' option must be one of {SCENARIOS}. Got {cfg.mi_scenario!r} instead."
+        )
+    if cfg.tessellation not in ("per_run", "shared"):
+        raise ValueError(
+            "The 'tessellation' option must be 'per_run' or 'shared'. "
+            f"Got {cfg.tessellation!r} instead."
+        )
+    if cfg.only not in ("", "mi", "learn"):
+        raise ValueError(f"The 'only' option must be '', 'mi' or 'learn'. Got {cfg.only!r}.")
+    if cfg.step_size not in ("boyan", "dabney"):
+        try:
+            float(cfg.step_size)
+        except ValueError:
+            raise ValueError(
+                "The 'step_size' option must be 'boyan', 'dabney' or a number. "
+                f"Got {cfg.step_size!r} instead."
+            ) from None
+    for name in cfg.estimates:
+        est, corr = _parse_estimate(name)
+        if est not in ic.ENTROPY_ESTIMATORS or (corr and corr not in ic.MI_CORRECTIONS):
+            raise ValueError(
+                f"The 'estimates' option takes 'estimator[+correction]' with an estimator in "
+                f"{ic.ENTROPY_ESTIMATORS} and a correction in {ic.MI_CORRECTIONS}. "
+                f"Got {name!r} instead."
+            )
+    return cfg
 
 
 def science(cfg: Config) -> dict:
@@ -251,6 +302,11 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
     shared = None
     if cfg["tessellation"] == "shared":
         shared = fit(np.vstack([w["obs"] for w in walks]))
+    # One stream per estimate, the same for every walk (common random numbers with a shared
+    # tessellation too). Estimate k takes child k of the k-th batch of spawns, which is how the
+    # streams were first drawn; kept so that stored units stay valid.
+    n_est = len(cfg["estimates"])
+    est_rngs = [est_seed.spawn(n_est)[k] for k in range(n_est)]
     results = []
     for w in walks:
         disc = shared if shared is not None else fit(w["obs"])
@@ -266,9 +322,7 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
                 correction=corr,
                 n_states=n_cells,
                 n_actions=17,
-                # A SeedSequence counts its spawns: every call hands out fresh children, so each
-                # (walk, estimate) gets its own stream, the same in every process.
-                rng=est_seed.spawn(len(cfg["estimates"]))[k],
+                rng=est_rngs[k],
             )
             row[name] = ci.expected
             row["mean_samples_per_state"] = ci.mean_samples_per_state
@@ -492,7 +546,7 @@ def r_global(learn: xr.Dataset) -> xr.DataArray:
     """R_global of each frame and run: <R> summed over scenarios, representations and the
     checkpoints after step 0 (at most 10 x n_scenarios x n_representations x n_checkpoints)."""
     after_start = learn["mean_return"].isel(checkpoint=slice(1, None))
-    return after_start.sum(("scenario", "representation", "checkpoint"))
+    return after_start.sum(("scenario", "representation", "checkpoint"), skipna=False)
 
 
 def _sem(da, dim="run"):
@@ -506,6 +560,11 @@ def _ranks(values):
     ranks = np.empty(len(values), dtype=np.int64)
     ranks[order] = np.arange(1, len(values) + 1)
     return ranks
+
+
+class _UNDEFINED_CORRELATION:  # noqa: N801 - a constant with the fields of RankCorrelation
+    spearman = kendall = p_value = float("nan")
+    spearman_ci = kendall_ci = (float("nan"), float("nan"))
 
 
 def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=2000) -> xr.Dataset:
@@ -537,12 +596,15 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
     rho, tau, rho_lo, rho_hi, tau_lo, tau_hi, p = ([] for _ in range(7))
     seeds = unit_seed(cfg.seed, 2).spawn(len(ds.estimate))
     for k, e in enumerate(ds.estimate.values):
-        rc = ic.rank_correlation(
-            ds["mutual_information"].sel(estimate=e).values,
-            ds["r_global"].values,
-            n_bootstrap=n_bootstrap,
-            rng=seeds[k],
-        )
+        try:
+            rc = ic.rank_correlation(
+                ds["mutual_information"].sel(estimate=e).values,
+                ds["r_global"].values,
+                n_bootstrap=n_bootstrap,
+                rng=seeds[k],
+            )
+        except ValueError:  # e.g. every frame at the same R_global in a tiny run: undefined
+            rc = _UNDEFINED_CORRELATION
         rho.append(rc.spearman)
         tau.append(rc.kendall)
         rho_lo.append(rc.spearman_ci[0])
@@ -641,7 +703,7 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
         )
     lines += [
         "",
-        "### Rank correlation between M and R_global (6 frames)",
+        f"### Rank correlation between M and R_global ({summary.sizes['frame']} frames)",
         "",
         "| M estimate | Spearman rho [95% CI] | Kendall tau [95% CI] | exact p (rho) |",
         "|---|---|---|---|",
@@ -697,7 +759,7 @@ def write_figures(out: Path, mi, learn, summary, *, domain_figures: bool = True)
     ncols = min(3, len(est))
     nrows = -(-len(est) // ncols)
     fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.8 * nrows), squeeze=False)
-    for ax in axes.flat[len(est):]:
+    for ax in axes.flat[len(est) :]:
         ax.set_visible(False)
     for k, e in enumerate(est):
         s = summary.sel(estimate=e)
@@ -771,8 +833,6 @@ def run(cfg: Config, *, command: str = "") -> dict:
     store = UnitStore(out / "units")
     store.clean_temporary()
     units = build_units(cfg)
-    if cfg.only not in ("", "mi", "learn"):
-        raise ValueError(f"The 'only' option must be '', 'mi' or 'learn'. Got {cfg.only!r}.")
     selected = [u for u in units if not cfg.only or (u["kind"] == "learn") == (cfg.only == "learn")]
     n_done = sum(u in store for u in units)
     if cfg.progress:
@@ -836,12 +896,27 @@ def run(cfg: Config, *, command: str = "") -> dict:
     )
 
 
+def _field_docs() -> dict:
+    """The docstring under each field of Config (read from the source, as Sphinx does)."""
+    import ast
+    import inspect
+
+    body = ast.parse(inspect.getsource(Config)).body[0].body
+    docs = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(getattr(nxt, "value", None), ast.Constant)
+        ):
+            docs[node.target.id] = " ".join(str(nxt.value.value).split())
+    return docs
+
+
 def parse_args(argv=None) -> Config:
     """Command line -> Config: ``--scale`` picks the preset, every field can be overridden."""
-    doc = {f.name: (f.__doc__ or "") for f in dataclasses.fields(Config)}
-    parser = argparse.ArgumentParser(
-        description=__doc__.split("\n\n")[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    doc = _field_docs()
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--scale", choices=tuple(PRESETS), default="quick", help="preset of every default below"
     )
@@ -851,14 +926,18 @@ def parse_args(argv=None) -> Config:
             continue
         value = getattr(defaults, f.name)
         flag = "--" + f.name.replace("_", "-")
+        help_ = f"{doc.get(f.name, '')} (quick: {value!r})"
         if isinstance(value, bool):
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=None)
+            parser.add_argument(
+                flag, action=argparse.BooleanOptionalAction, default=None, help=help_
+            )
         elif isinstance(value, tuple):
             kind = type(value[0]) if value else str
-            parser.add_argument(flag, nargs="+", type=kind, default=None, metavar=f.name.upper())
+            parser.add_argument(
+                flag, nargs="+", type=kind, default=None, metavar=f.name.upper(), help=help_
+            )
         else:
-            parser.add_argument(flag, type=type(value), default=None)
-    del doc
+            parser.add_argument(flag, type=type(value), default=None, help=help_)
     args = vars(parser.parse_args(argv))
     scale = args.pop("scale")
     overrides = {

@@ -41,50 +41,58 @@ def load(results: Path):
     return cfg, mi, learn
 
 
-def load_partial(results: Path, scale: str = "paper"):
-    """The complete runs of a grid that is still running (or was stopped), from its units.
+def load_grid(results: Path):
+    """The complete runs of a grid from its stored units (``results/units``), finished or not.
 
-    A run index counts once all its units are stored: all frames for MI, all frames x scenarios
-    x representations for learning. Returns (cfg, mi, learn, note) or None if a kind has no
-    complete run yet.
+    The grid is the preset named like the directory (``paper`` otherwise). A run index counts
+    once all its units are stored: every frame for MI (one unit per run with a shared
+    tessellation), every frame x scenario x representation for learning. Returns
+    ``(cfg, mi, learn, note)`` -- ``note`` is empty when the grid is complete -- or None while a
+    kind has no complete run.
     """
     from infocontrol.results import UnitStore
 
+    scale = results.name if results.name in rt.PRESETS else "paper"
     cfg = rt.make_config(scale, out=str(results))
     store = UnitStore(results / "units")
     units = rt.build_units(cfg)
     done = [u for u in units if u in store]
-    per_run = {"mi": len(cfg.frames), "learn": len(cfg.frames) * len(cfg.scenarios)
-               * len(cfg.representations)}  # fmt: skip
+    mi_per_run = 1 if cfg.tessellation == "shared" else len(cfg.frames)
+    per_run = {
+        "mi": mi_per_run,
+        "learn": len(cfg.frames) * len(cfg.scenarios) * len(cfg.representations),
+    }
     complete = {}
     for kind in per_run:
         runs = [u["run"] for u in done if (u["kind"] == "learn") == (kind == "learn")]
         complete[kind] = sorted(r for r in set(runs) if runs.count(r) == per_run[kind])
     if not complete["mi"] or not complete["learn"]:
         return None
-    keep = [u for u in done
-            if u["run"] in complete["learn" if u["kind"] == "learn" else "mi"]]  # fmt: skip
+    keep = [u for u in done if u["run"] in complete["learn" if u["kind"] == "learn" else "mi"]]
+    note = ""
+    if len(done) < len(units):
+        note = (
+            f"Partial {scale}-scale run: {len(done)} of {len(units)} units done; this table "
+            f"uses the {len(complete['mi'])} complete MI runs and {len(complete['learn'])} "
+            f"complete learning runs (of {cfg.mi_runs} and {cfg.learn_runs})."
+        )
     cfg.mi_runs, cfg.learn_runs = len(complete["mi"]), len(complete["learn"])
     mi, learn = rt.assemble(cfg, keep, [store.load(u) for u in keep])
-    note = (
-        f"Partial {scale}-scale run: {len(done)} of {len(units)} units done; this table uses "
-        f"the {cfg.mi_runs} complete MI runs and {cfg.learn_runs} complete learning runs "
-        f"(of {rt.make_config(scale).mi_runs} and {rt.make_config(scale).learn_runs})."
-    )
     return cfg, mi, learn, note
 
 
 def regenerate(results: Path) -> str:
     note = ""
-    if (results / "mutual_information.nc").exists():
-        cfg, mi, learn = load(results)
-    else:
-        partial = load_partial(results)
-        if partial is None:
+    if (results / "units").is_dir():
+        grid = load_grid(results)
+        if grid is None:
             return ""
-        cfg, mi, learn, note = partial
-        mi.to_netcdf(results / "mutual_information.nc")
-        learn.to_netcdf(results / "learning_curves.nc")
+        cfg, mi, learn, note = grid
+        if not note:  # complete: the assembled files are the results (a partial grid writes none)
+            mi.to_netcdf(results / "mutual_information.nc")
+            learn.to_netcdf(results / "learning_curves.nc")
+    else:
+        cfg, mi, learn = load(results)
     summary = rt.summarize(cfg, mi, learn)
     rel_root = results.relative_to(ROOT)
     command = (
@@ -126,7 +134,9 @@ def agreement_table(summary) -> str:
         cell = []
         for i in (best, worst):
             ties = tied(i)
-            cell.append(f"{r_rank[i]}" + (f" (1-SEM bars overlap {', '.join(ties)})" if ties else ""))
+            cell.append(
+                f"{r_rank[i]}" + (f" (1-SEM bars overlap {', '.join(ties)})" if ties else "")
+            )
         lines.append(f"| {est} | {frames[best]} | {cell[0]} | {frames[worst]} | {cell[1]} | "
                      f"{summary['spearman'].values[k]:.2f} |")  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -108,8 +108,7 @@ def test_smoke_scale_numbers_are_consistent(smoke):
     assert float(summary["r_global"].max()) <= 10 * 3 * 2 * cfg.n_checkpoints
     m = summary["mutual_information"].sel(estimate="plugin").values
     rho = scipy.stats.spearmanr(m, summary["r_global"].values).statistic
-    if np.isfinite(rho):
-        assert summary["spearman"].sel(estimate="plugin").item() == pytest.approx(rho)
+    np.testing.assert_allclose(summary["spearman"].sel(estimate="plugin").item(), rho)
     # The markdown table carries the same numbers, one row per frame, and the paper's rho.
     table = res["table"]
     for f in cfg.frames:
@@ -192,18 +191,58 @@ def test_serial_process_pool_and_dask_give_identical_results(tmp_path):
         xr.testing.assert_identical(_numbers(dask[key]), _numbers(serial[key]))
 
 
-def test_unit_seeds_do_not_depend_on_the_grid():
-    small = {
-        (u["kind"], u.get("frame"), u["run"]): u
-        for u in rt.build_units(rt.make_config("smoke", mi_runs=2, frames=("world",)))
-    }
-    large = {
-        (u["kind"], u.get("frame"), u["run"]): u
-        for u in rt.build_units(rt.make_config("smoke", mi_runs=5))
-    }
-    for k, unit in small.items():
-        if unit["kind"] == "mi":
-            assert large[k] == unit  # same key, same seed path: the finished unit is reused
+def test_a_units_config_and_result_do_not_depend_on_the_grid():
+    small = rt.make_config("smoke", mi_runs=2, frames=("world", "disc_hook_goal"),
+                           mi_transitions=500, mi_cells=10)  # fmt: skip
+    large = rt.make_config("smoke", mi_runs=5, mi_transitions=500, mi_cells=10)
+
+    def unit(cfg):
+        return next(u for u in rt.build_units(cfg) if u["kind"] == "mi"
+                    and u["frame"] == "disc_hook_goal" and u["run"] == 1)  # fmt: skip
+
+    assert unit(small) == unit(large)  # the same key: a finished unit is reused
+    a, b = rt.run_unit(unit(small)), rt.run_unit(unit(large))
+    xr.testing.assert_identical(_numbers(a), _numbers(b))
+
+
+def test_common_random_numbers_across_frames_independent_runs():
+    cfg = rt.science(rt.make_config("smoke", mi_transitions=300))
+    walk = {(f, r): rt.walk_unit(cfg, f, r) for f in ("world", "disc_hook_goal") for r in (0, 1)}
+    # Run r of every frame draws the same actions; different runs draw different ones.
+    np.testing.assert_array_equal(walk["world", 0]["act"], walk["disc_hook_goal", 0]["act"])
+    assert not np.array_equal(walk["world", 0]["act"], walk["world", 1]["act"])
+
+
+def test_r_global_sums_checkpoints_after_the_start_and_sem_is_over_runs():
+    rng = np.random.default_rng(0)
+    ret = rng.uniform(0, 10, size=(2, 3, 2, 4, 5))  # frame, scenario, rep, run, checkpoint
+    ret[..., 0] = 1e6  # step 0 must not count
+    learn = xr.Dataset({"mean_return": (("frame", "scenario", "representation", "run",
+                                         "checkpoint"), ret)})  # fmt: skip
+    R = rt.r_global(learn)
+    expected = ret[..., 1:].sum(axis=(1, 2, 4))  # (frame, run)
+    np.testing.assert_allclose(R.transpose("frame", "run"), expected)
+    sem = expected.std(axis=1, ddof=1) / np.sqrt(4)
+    np.testing.assert_allclose(rt._sem(R).transpose("frame"), sem)
+    learn["mean_return"][0, 0, 0, 0, 2] = np.nan  # a missing unit must not count as 0
+    assert np.isnan(rt.r_global(learn)[0, 0])
+
+
+def test_every_config_field_is_in_a_unit_key_or_describes_the_grid():
+    grid_fields = {"frames", "scenarios", "representations", "mi_runs", "learn_runs"}
+    keyed = set(rt.MI_KEYS) | set(rt.LEARN_KEYS)
+    assert set(rt.science(rt.make_config("smoke"))) == keyed | grid_fields
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [dict(frames=("nope",)), dict(scenarios=()), dict(representations=("rbf", "rbf")),
+     dict(tessellation="foo"), dict(step_size="x"), dict(estimates=("plugin+bogus",)),
+     dict(mi_scenario="both"), dict(only="table")],
+)  # fmt: skip
+def test_bad_config_values_are_rejected_naming_the_option(bad):
+    with pytest.raises(ValueError, match=f"'{next(iter(bad))}'"):
+        rt.make_config("smoke", **bad)
 
 
 def test_bad_command_line_is_rejected():
@@ -220,5 +259,3 @@ def test_only_runs_one_kind_and_the_rest_completes_it(tmp_path):
     assert len(list((tmp_path / "units").glob("[!.]*.nc"))) == n_mi
     full = rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, **MICRO))
     assert not full["partial"] and full["reused"] == n_mi
-    with pytest.raises(ValueError, match="'only'"):
-        rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, only="table", **MICRO))
