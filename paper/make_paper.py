@@ -19,6 +19,7 @@ import re
 import sys
 from pathlib import Path
 
+import numpy as np
 import xarray as xr
 
 PAPER = Path(__file__).resolve().parent
@@ -110,6 +111,10 @@ def regenerate(results: Path) -> str:
     return (
         f"### Scale `{results.name}`\n\n{table}\n"
         f"#### Does M identify the best and the worst frame?\n\n{agreement}\n"
+        f"#### R_global by scenario and representation\n\n"
+        f"<R> summed over the checkpoints after step 0 (at most "
+        f"{10 * (learn.sizes['checkpoint'] - 1)} each); mean +- SEM over runs.\n\n"
+        f"{scenario_table(learn)}\n"
         f"![Learning curves ({results.name})]({rel}/learning_curves.png)\n\n"
         f"![M against R_global ({results.name})]({rel}/mi_vs_rglobal.png)\n"
     )
@@ -139,6 +144,22 @@ def agreement_table(summary) -> str:
             )
         lines.append(f"| {est} | {frames[best]} | {cell[0]} | {frames[worst]} | {cell[1]} | "
                      f"{summary['spearman'].values[k]:.2f} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def scenario_table(learn) -> str:
+    """R_global's parts: <R> summed over checkpoints, per scenario x representation (mean over
+    runs +- SEM), so that one can see which scenarios were learned at all."""
+    part = learn["mean_return"].isel(checkpoint=slice(1, None)).sum("checkpoint", skipna=False)
+    mean, sem = part.mean("run"), part.std("run", ddof=1) / np.sqrt(part.sizes["run"])
+    cols = [(sc, rep) for sc in learn.scenario.values for rep in learn.representation.values]
+    lines = ["| frame | " + " | ".join(f"{sc} {rep.upper()}" for sc, rep in cols) + " |",
+             "|---|" + "---|" * len(cols)]  # fmt: skip
+    for f in learn.frame.values:
+        cells = [f"{float(mean.sel(frame=f, scenario=sc, representation=rep)):.1f} ± "
+                 f"{float(sem.sel(frame=f, scenario=sc, representation=rep)):.1f}"
+                 for sc, rep in cols]  # fmt: skip
+        lines.append(f"| {f} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
