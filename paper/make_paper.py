@@ -101,8 +101,12 @@ def regenerate(results: Path) -> str:
         f"(the results), then `python paper/make_paper.py` (this table)"
     )
     table = rt.table1_markdown(summary, command=command)
-    if note:
-        table = note + "\n\n" + table
+    core_hours = (float(mi["seconds"].sum()) + float(learn["seconds"].sum())) / 3600
+    note = (note + " " if note else "") + (
+        f"Compute: {core_hours:.2f} core-hours, the sum of the units' own times (`seconds` in "
+        f"the netCDF files)."
+    )
+    table = note + "\n\n" + table
     (results / "table1.md").write_text(table)
     summary.to_netcdf(results / "table1.nc")
     rt.write_figures(results, mi, learn, summary, domain_figures=False)  # Figs. 1-2: figures/
