@@ -24,6 +24,7 @@ from infocontrol.control import (
     _bootstrap,
     _check_transitions,
     _finish,
+    _per_state_columns,
     _state_weights,
 )
 
@@ -227,16 +228,7 @@ def empowerment(
             "empowerment",
         )
     scale = 1.0 / log_base
-    per_state = {
-        "visits": per["visits"],
-        "weight": w,
-        "entropy": per["entropy"] * scale,
-        "conditional_entropy": per["conditional_entropy"] * scale,
-        "mutual_information": per["mutual_information"] * scale,
-        "n_actions_seen": per["n_actions_seen"],
-        "n_next_states_seen": per["n_next_states_seen"],
-        "n_pairs_seen": per["n_pairs_seen"],
-    }
+    per_state = _per_state_columns(per, w, scale)
     config = {
         "state_weights": state_weights,
         "tol": tol,

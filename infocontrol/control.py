@@ -184,6 +184,21 @@ def _dataset(per_state: dict, units: str, attrs: dict) -> xr.Dataset:
     return xr.Dataset(data_vars, coords={"state": np.arange(n)}, attrs=attrs)
 
 
+def _per_state_columns(per: dict, weight: np.ndarray, scale: float) -> dict:
+    """The per-state variables shared by control information and empowerment, in the units
+    asked for (``scale`` converts nats)."""
+    return {
+        "visits": per["visits"],
+        "weight": weight,
+        "entropy": per["entropy"] * scale,
+        "conditional_entropy": per["conditional_entropy"] * scale,
+        "mutual_information": per["mutual_information"] * scale,
+        "n_actions_seen": per["n_actions_seen"],
+        "n_next_states_seen": per["n_next_states_seen"],
+        "n_pairs_seen": per["n_pairs_seen"],
+    }
+
+
 def _finish(
     expected,
     per_state,
@@ -465,16 +480,7 @@ def control_information(
         )
 
     scale = 1.0 / log_base
-    per_state = {
-        "visits": per["visits"],
-        "weight": w,
-        "entropy": per["entropy"] * scale,
-        "conditional_entropy": per["conditional_entropy"] * scale,
-        "mutual_information": per["mutual_information"] * scale,
-        "n_actions_seen": per["n_actions_seen"],
-        "n_next_states_seen": per["n_next_states_seen"],
-        "n_pairs_seen": per["n_pairs_seen"],
-    }
+    per_state = _per_state_columns(per, w, scale)
     if policy is not None:
         per_state["policy_coverage"] = per["coverage"]
     config = {
