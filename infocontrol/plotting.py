@@ -114,14 +114,25 @@ def plot_control_vs_learning(control, learning, *, labels=None, ax=None, **kw):
             f"'control' and 'learning' must describe the same action sets; got {len(c)} and "
             f"{len(r)} points."
         )
+    if labels is not None and len(labels) != len(c):
+        raise ValueError(f"'labels' must have one entry per point ({len(c)}); got {len(labels)}.")
     kw = {"fmt": "o", "capsize": 3, **kw}
     ax.errorbar(c[:, 0], r[:, 0], xerr=c[:, 1], yerr=r[:, 1], **kw)
+    # Points that nearly coincide (action sets tied in both measures) would print their labels
+    # on top of each other: stack each label below the ones already placed close to it.
+    span = np.ptp(c[:, 0]) or 1.0, np.ptp(r[:, 0]) or 1.0
+    placed = []
     for i, label in enumerate(labels or []):
+        near = sum(
+            abs(c[i, 0] - c[j, 0]) < 0.3 * span[0] and abs(r[i, 0] - r[j, 0]) < 0.08 * span[1]
+            for j in placed
+        )
+        placed.append(i)
         ax.annotate(
             str(label),
             (c[i, 0], r[i, 0]),
             textcoords="offset points",
-            xytext=(4, 4),
+            xytext=(4, 4 - 10 * near),
             fontsize="small",
         )
     ax.set_xlabel("expected mutual information M [nats]")

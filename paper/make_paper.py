@@ -104,7 +104,8 @@ def regenerate(results: Path) -> str:
     core_hours = (float(mi["seconds"].sum()) + float(learn["seconds"].sum())) / 3600
     note = (note + " " if note else "") + (
         f"Compute: {core_hours:.2f} core-hours, the sum of the units' own times (`seconds` in "
-        f"the netCDF files)."
+        f"the netCDF files), or {core_hours / 2:.2f} h of wall time on a fully used 2-core "
+        f"machine."
     )
     table = note + "\n\n" + table
     (results / "table1.md").write_text(table)
