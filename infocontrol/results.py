@@ -108,7 +108,9 @@ class UnitStore:
         if not path.exists():
             raise KeyError(f"No stored unit for configuration {to_json(config)}.")
         with xr.open_dataset(path, engine="netcdf4") as ds:
-            ds = ds.load()
+            # Drop the on-disk encoding: a string coordinate would keep the width of this file
+            # ("<U17") and silently truncate longer labels once units are combined and written.
+            ds = ds.load().drop_encoding()
         if ds.attrs.get(_CONFIG_ATTR) != to_json(config):
             raise KeyError(f"{path} holds another configuration (hash collision or tampering).")
         del ds.attrs[_CONFIG_ATTR]

@@ -78,6 +78,18 @@ def test_store_round_trip_and_keys(tmp_path):
         config_key({"f": object()})
 
 
+def test_stored_units_combine_and_write_without_truncating_labels(tmp_path):
+    # Regression: a loaded unit kept its file's string width ("<U4") as encoding, and the
+    # combined dataset of longer labels was written truncated ("disc_hook_fixpoin").
+    store = UnitStore(tmp_path / "units")
+    names = ["disc", "disc_hook_fixpoint"]  # the short one sorts first
+    for i, name in enumerate(names):
+        store.save({"i": i}, xr.Dataset({"m": (("frame",), [float(i)])}, coords={"frame": [name]}))
+    combined = xr.combine_by_coords([store.load({"i": i}) for i in range(2)])
+    combined.to_netcdf(tmp_path / "all.nc", engine="netcdf4")
+    assert sorted(xr.load_dataset(tmp_path / "all.nc").frame.values) == sorted(names)
+
+
 _KILLED_RUN = textwrap.dedent(
     """
     import os, sys, time

@@ -1,0 +1,67 @@
+"""The committed paper-scale results are complete and are what paper/README.md reports.
+
+These tests read the netCDF files under paper/results/ (written by examples/reproduce_table1.py
+and paper/make_paper.py) and fail if a table in paper/README.md no longer matches them, e.g.
+after a hand edit or a results directory updated without rerunning paper/make_paper.py.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "paper"
+sys.path.insert(0, str(PAPER))
+sys.path.insert(0, str(ROOT / "examples"))
+
+import make_paper  # noqa: E402
+import reproduce_table1 as rt  # noqa: E402
+
+PAPER_SCALE = PAPER / "results" / "paper"
+
+
+@pytest.fixture(scope="module")
+def paper_grid():
+    grid = make_paper.load_grid(PAPER_SCALE)
+    assert grid is not None, "paper/results/paper/units holds no complete run"
+    return grid
+
+
+def test_paper_scale_grid_is_complete(paper_grid):
+    cfg, mi, learn, note = paper_grid
+    assert note == "", note  # no "Partial ... run" note: every unit is stored
+    paper = rt.make_config("paper")
+    assert (cfg.mi_runs, cfg.learn_runs) == (paper.mi_runs, paper.learn_runs) == (20, 20)
+    assert dict(learn.sizes) == {
+        "frame": 6, "scenario": 3, "representation": 2, "run": 20, "checkpoint": 26,
+    }  # fmt: skip
+    assert mi.sizes["run"] == 20 and mi.sizes["frame"] == 6
+
+
+def test_assembled_files_are_what_the_units_assemble_to(paper_grid):
+    _, mi, learn, _ = paper_grid
+    assert mi.identical(xr.load_dataset(PAPER_SCALE / "mutual_information.nc"))
+    assert learn.identical(xr.load_dataset(PAPER_SCALE / "learning_curves.nc"))
+
+
+def test_committed_summary_is_recomputed_from_the_results(paper_grid):
+    cfg, mi, learn, _ = paper_grid
+    summary = rt.summarize(cfg, mi, learn)
+    committed = xr.load_dataset(PAPER_SCALE / "table1.nc")
+    for var in ("r_global", "r_global_sem", "mutual_information", "spearman", "kendall"):
+        np.testing.assert_allclose(summary[var].values, committed[var].values, err_msg=var)
+
+
+@pytest.mark.parametrize("scale", ["quick", "paper"])
+def test_readme_shows_the_generated_table(scale):
+    table = (PAPER / "results" / scale / "table1.md").read_text().strip()
+    assert table in (PAPER / "README.md").read_text()
+
+
+@pytest.mark.parametrize("name", ["mutual_information.nc", "learning_curves.nc", "table1.nc"])
+def test_committed_files_carry_the_full_frame_names(name):
+    frames = xr.load_dataset(PAPER_SCALE / name).frame.values
+    assert list(frames) == list(rt.make_config("paper").frames)
