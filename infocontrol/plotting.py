@@ -119,10 +119,12 @@ def plot_control_vs_learning(control, learning, *, labels=None, ax=None, **kw):
     kw = {"fmt": "o", "capsize": 3, **kw}
     ax.errorbar(c[:, 0], r[:, 0], xerr=c[:, 1], yerr=r[:, 1], **kw)
     # Points that nearly coincide (action sets tied in both measures) would print their labels
-    # on top of each other: stack each label below the ones already placed close to it.
+    # on top of each other: from the top down, stack each label below the ones already placed
+    # close to it (top down, so that a shifted label moves away from the higher points).
     span = np.ptp(c[:, 0]) or 1.0, np.ptp(r[:, 0]) or 1.0
     placed = []
-    for i, label in enumerate(labels or []):
+    for i in np.argsort(-r[:, 0], kind="stable") if labels is not None else []:
+        label = labels[i]
         near = sum(
             abs(c[i, 0] - c[j, 0]) < 0.3 * span[0] and abs(r[i, 0] - r[j, 0]) < 0.08 * span[1]
             for j in placed

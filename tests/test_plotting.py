@@ -46,9 +46,9 @@ def test_labels_of_coinciding_points_do_not_overlap():
     control = [(1.0, 0.01), (1.0005, 0.01), (2.0, 0.01)]
     learning = [(100.0, 5.0), (100.5, 5.0), (700.0, 5.0)]
     ax = plot_control_vs_learning(control, learning, labels=["a", "b", "c"])
-    offsets = [t.xyann for t in ax.texts]
-    assert offsets[0] != offsets[1]  # the tied pair is stacked
-    assert offsets[2] == offsets[0]  # a lone point keeps the default offset
+    offsets = {t.get_text(): t.xyann for t in ax.texts}
+    assert offsets["b"] == offsets["c"] == (4, 4)  # the higher of the pair, and a lone point
+    assert offsets["a"][1] < offsets["b"][1]  # the lower of the tied pair is stacked below
 
 
 def test_control_vs_learning_rejects_mismatched_input():
