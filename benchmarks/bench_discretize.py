@@ -14,9 +14,10 @@ import argparse
 import time
 
 import numpy as np
-from sklearn.cluster import KMeans
+from sklearn.cluster import KMeans, kmeans_plusplus
 
 from infocontrol import VoronoiDiscretizer
+from infocontrol.discretize import _kmeans_plusplus
 
 
 def observation_like(n, d, rng, latent=5):
@@ -59,6 +60,29 @@ def run(name, X, k, with_sklearn, seeds=(0,), sklearn_iterations=None):
     print(line, flush=True)
 
 
+def split(X, k, seed=0):
+    """Where the time goes: the seeding alone (ours against sklearn's kmeans_plusplus), and the
+    Lloyd iterations as the rest of a full fit."""
+    t = time.perf_counter()
+    _kmeans_plusplus(X, k, np.random.default_rng(seed))
+    seed_ours = time.perf_counter() - t
+    t = time.perf_counter()
+    VoronoiDiscretizer(k, max_iter=1000, rng=seed).fit(X)
+    lloyd_ours = time.perf_counter() - t - seed_ours
+    t = time.perf_counter()
+    centres, _ = kmeans_plusplus(X, k, random_state=seed)
+    seed_sk = time.perf_counter() - t
+    t = time.perf_counter()
+    KMeans(k, init=centres, n_init=1, max_iter=1000).fit(X)
+    lloyd_sk = time.perf_counter() - t
+    print(
+        f"{'':18s} seed {seed}: seeding ours {seed_ours:.2f} s, sklearn {seed_sk:.2f} s "
+        f"(x{seed_sk / seed_ours:.1f}); Lloyd ours {lloyd_ours:.2f} s, sklearn {lloyd_sk:.2f} s "
+        f"(x{lloyd_sk / lloyd_ours:.1f})",
+        flush=True,
+    )
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="first problem only")
@@ -78,7 +102,9 @@ def main():
     rng = np.random.default_rng(12345)
     # Warm the numba cache so that compilation is not timed.
     VoronoiDiscretizer(4, rng=0).fit(rng.normal(size=(100, 3)))
-    run("observation-like", observation_like(50_000, 7, rng), 2000, True, seeds=(0, 1, 2))
+    first = observation_like(50_000, 7, rng)
+    run("observation-like", first, 2000, True, seeds=(0, 1, 2))
+    split(first, 2000)
     if args.quick:
         return
     if args.gaussian:
