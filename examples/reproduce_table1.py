@@ -17,6 +17,7 @@ Every unit of work (one MI run of one frame, one learning run of one frame x sce
 representation) is independent, seeded from one ``SeedSequence``, executed through any
 ``concurrent.futures.Executor`` (local processes, or a Dask cluster), and written to ``--out`` as
 soon as it finishes, keyed by its configuration: the same command after an interruption resumes.
+Each invocation appends its wall time and what it found and left to ``--out``/runs.jsonl.
 
     python examples/reproduce_table1.py                       # quick scale, minutes
     python examples/reproduce_table1.py --scale paper --jobs 2 --out results/paper
@@ -32,6 +33,7 @@ import json
 import sys
 import time
 from dataclasses import dataclass
+from datetime import UTC, datetime
 from pathlib import Path
 
 import cloudpickle
@@ -813,6 +815,31 @@ def _executor(cfg: Config, stack):
     return None  # run_units' default: a local process pool over all cores (or cfg.jobs)
 
 
+def _log_invocation(cfg, out, units, store, n_before, wall, status):
+    """Append one JSON line about this invocation to ``out/runs.jsonl``."""
+    if cfg.dask:
+        executor = f"dask {cfg.dask}"
+    elif cfg.dask_local:
+        executor = f"dask-local {cfg.dask_local}"
+    else:
+        executor = "serial" if cfg.jobs == 1 else f"process pool ({cfg.jobs or 'all'} cores)"
+    record = {
+        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "scale": cfg.scale,
+        "seed": cfg.seed,
+        "only": cfg.only,
+        "executor": executor,
+        "status": status,
+        "wall_seconds": round(wall, 1),
+        "units": len(units),
+        "units_stored_before": n_before,
+        "units_stored_after": sum(u in store for u in units),
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "runs.jsonl", "a") as fh:
+        fh.write(json.dumps(record, sort_keys=True) + "\n")
+
+
 def run(cfg: Config, *, command: str = "") -> dict:
     """Run (or resume) the whole grid and write every output into ``cfg.out``.
 
@@ -842,18 +869,25 @@ def run(cfg: Config, *, command: str = "") -> dict:
             file=sys.stderr,
         )
     t0 = time.perf_counter()
-    with ExitStack() as stack:
-        executor = _executor(cfg, stack)
-        results = run_units(
-            run_unit,
-            selected,
-            store=store,
-            executor=executor,
-            n_jobs=cfg.jobs or None,
-            progress=cfg.progress,
-            desc="units",
-        )
-    wall = time.perf_counter() - t0
+    status = "interrupted"
+    try:
+        with ExitStack() as stack:
+            executor = _executor(cfg, stack)
+            results = run_units(
+                run_unit,
+                selected,
+                store=store,
+                executor=executor,
+                n_jobs=cfg.jobs or None,
+                progress=cfg.progress,
+                desc="units",
+            )
+        status = "finished"
+    finally:
+        # Even an interrupted invocation records its wall time: a grid run in resumed parts
+        # is timed by the sum of its invocations (SIGKILL aside, which nothing can record).
+        wall = time.perf_counter() - t0
+        _log_invocation(cfg, out, units, store, n_done, wall, status)
     if len(selected) < len(units):
         missing = sum(u not in store for u in units)
         if missing:

@@ -178,6 +178,14 @@ def test_resume_after_sigkill_equals_uninterrupted_run(tmp_path):
     clean = rt.run(rt.parse_args([*args, "--out", str(tmp_path / "clean")]))
     xr.testing.assert_identical(_numbers(resumed["mi"]), _numbers(clean["mi"]))
     xr.testing.assert_identical(_numbers(resumed["learning"]), _numbers(clean["learning"]))
+    # The written files too: a resumed run assembles loaded units, which once carried a
+    # string width that truncated frame names on writing.
+    for name in ("mutual_information.nc", "learning_curves.nc", "table1.nc"):
+        written = xr.load_dataset(killed / name)
+        assert list(written.frame.values) == list(rt.FRAMES), name
+        xr.testing.assert_identical(
+            _numbers(written), _numbers(xr.load_dataset(tmp_path / "clean" / name))
+        )
 
 
 def test_serial_process_pool_and_dask_give_identical_results(tmp_path):
@@ -259,3 +267,24 @@ def test_only_runs_one_kind_and_the_rest_completes_it(tmp_path):
     assert len(list((tmp_path / "units").glob("[!.]*.nc"))) == n_mi
     full = rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, **MICRO))
     assert not full["partial"] and full["reused"] == n_mi
+    # Each invocation appended its own record: what it found, what it left, how long it took.
+    log = [json.loads(line) for line in (tmp_path / "runs.jsonl").read_text().splitlines()]
+    assert [(r["only"], r["status"]) for r in log] == [("mi", "finished"), ("", "finished")]
+    assert [(r["units_stored_before"], r["units_stored_after"]) for r in log] == [
+        (0, n_mi),
+        (n_mi, part["units"]),
+    ]
+    assert all(r["wall_seconds"] > 0 and r["executor"] == "serial" for r in log)
+
+
+def test_an_interrupted_invocation_still_records_its_wall_time(tmp_path, monkeypatch):
+    import infocontrol._parallel
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(infocontrol._parallel, "run_units", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, **MICRO))
+    (record,) = [json.loads(line) for line in (tmp_path / "runs.jsonl").read_text().splitlines()]
+    assert record["status"] == "interrupted" and record["units_stored_after"] == 0
