@@ -15,6 +15,7 @@ import time
 
 import numpy as np
 from sklearn.cluster import KMeans, kmeans_plusplus
+from threadpoolctl import threadpool_limits
 
 from infocontrol import VoronoiDiscretizer
 from infocontrol.discretize import _kmeans_plusplus
@@ -75,10 +76,17 @@ def split(X, k, seed=0):
     t = time.perf_counter()
     KMeans(k, init=centres, n_init=1, max_iter=1000).fit(X)
     lloyd_sk = time.perf_counter() - t
+    # Per core: scikit-learn's OpenMP threads limited to one, as our kernels are single-threaded.
+    with threadpool_limits(1):
+        t = time.perf_counter()
+        KMeans(k, n_init=1, max_iter=1000, random_state=seed).fit(X)
+        one_thread_sk = time.perf_counter() - t
     print(
         f"{'':18s} seed {seed}: seeding ours {seed_ours:.2f} s, sklearn {seed_sk:.2f} s "
         f"(x{seed_sk / seed_ours:.1f}); Lloyd ours {lloyd_ours:.2f} s, sklearn {lloyd_sk:.2f} s "
-        f"(x{lloyd_sk / lloyd_ours:.1f})",
+        f"(x{lloyd_sk / lloyd_ours:.1f})\n"
+        f"{'':18s} per core (sklearn on one thread): {one_thread_sk:.2f} s, "
+        f"x{one_thread_sk / (seed_ours + lloyd_ours):.1f}",
         flush=True,
     )
 
