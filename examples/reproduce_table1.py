@@ -815,7 +815,7 @@ def _executor(cfg: Config, stack):
     return None  # run_units' default: a local process pool over all cores (or cfg.jobs)
 
 
-def _log_invocation(cfg, out, units, store, n_before, wall, status):
+def _log_invocation(cfg, out, n_units, n_before, n_after, wall, status):
     """Append one JSON line about this invocation to ``out/runs.jsonl``."""
     if cfg.dask:
         executor = f"dask {cfg.dask}"
@@ -831,9 +831,9 @@ def _log_invocation(cfg, out, units, store, n_before, wall, status):
         "executor": executor,
         "status": status,
         "wall_seconds": round(wall, 1),
-        "units": len(units),
+        "units": n_units,
         "units_stored_before": n_before,
-        "units_stored_after": sum(u in store for u in units),
+        "units_stored_after": n_after,
     }
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "runs.jsonl", "a") as fh:
@@ -887,9 +887,10 @@ def run(cfg: Config, *, command: str = "") -> dict:
         # Even an interrupted invocation records its wall time: a grid run in resumed parts
         # is timed by the sum of its invocations (SIGKILL aside, which nothing can record).
         wall = time.perf_counter() - t0
-        _log_invocation(cfg, out, units, store, n_done, wall, status)
+        n_stored = sum(u in store for u in units)
+        _log_invocation(cfg, out, len(units), n_done, n_stored, wall, status)
     if len(selected) < len(units):
-        missing = sum(u not in store for u in units)
+        missing = len(units) - n_stored
         if missing:
             return dict(
                 partial=True, units=len(units), missing=missing, wall_time=wall, reused=n_done

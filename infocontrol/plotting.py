@@ -123,15 +123,14 @@ def plot_control_vs_learning(control, learning, *, labels=None, ax=None, **kw):
     # close to it (top down, so that a shifted label moves away from the higher points).
     span = np.ptp(c[:, 0]) or 1.0, np.ptp(r[:, 0]) or 1.0
     placed = []
-    for i in np.argsort(-r[:, 0], kind="stable") if labels is not None else []:
-        label = labels[i]
+    for i in np.argsort(-r[:, 0], kind="stable") if labels is not None else ():
         near = sum(
             abs(c[i, 0] - c[j, 0]) < 0.3 * span[0] and abs(r[i, 0] - r[j, 0]) < 0.08 * span[1]
             for j in placed
         )
         placed.append(i)
         ax.annotate(
-            str(label),
+            str(labels[i]),
             (c[i, 0], r[i, 0]),
             textcoords="offset points",
             xytext=(4, 4 - 10 * near),
