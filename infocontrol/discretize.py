@@ -20,10 +20,8 @@ from infocontrol.exceptions import NotFittedError
 __all__ = ["VoronoiDiscretizer", "GridDiscretizer"]
 
 _OWNER = "VoronoiDiscretizer"
-# Leaf size of the KD-tree whose leaves are the blocks of the k-means++ seeding kernel, and
-# children per node of the two levels of bounding balls above them (groups, super-groups).
-_SEED_BLOCK = 16
-_SEED_GROUP = 8
+# Leaf size of the KD-tree the k-means++ seeding kernel prunes with (8-24 cost the same).
+_SEED_LEAF = 16
 # Nearest other centres searched per point before falling back to an exact KD-tree query.
 _N_NEIGHBOURS = 48
 # Neighbour lists are rebuilt once the centres have moved by this fraction of their radius.
@@ -76,33 +74,45 @@ def _allocate_cells(group_sizes: np.ndarray, n_cells: int) -> np.ndarray:
     return alloc
 
 
-def _leaf_ranges(tree: cKDTree):
-    """Row ranges of the leaves of a KD-tree, in the order of ``tree.indices``."""
-    starts, stops = [], []
-    stack = [tree.tree]
+def _tree_nodes(tree: cKDTree):
+    """Nodes of a KD-tree in pre-order: row ranges (in the order of ``tree.indices``), the
+    index of each right child (-1 for a leaf; the left child of node b is b + 1), and the
+    depth of the tree."""
+    starts, stops, rights = [], [], []
+    depth = 0
+    stack = [(tree.tree, -1, 0)]
     while stack:
-        node = stack.pop()
-        if node.split_dim == -1:
-            starts.append(node.start_idx)
-            stops.append(node.end_idx)
-        else:
-            stack.append(node.greater)
-            stack.append(node.lesser)
-    return np.asarray(starts, dtype=np.int64), np.asarray(stops, dtype=np.int64)
+        node, parent, level = stack.pop()
+        index = len(starts)
+        if parent >= 0:  # pushed as a right child: tell its parent where it went
+            rights[parent] = index
+        starts.append(node.start_idx)
+        stops.append(node.end_idx)
+        rights.append(-1)
+        depth = max(depth, level)
+        if node.split_dim != -1:
+            stack.append((node.greater, index, level + 1))
+            stack.append((node.lesser, -1, level + 1))
+    return (
+        np.asarray(starts, dtype=np.int64),
+        np.asarray(stops, dtype=np.int64),
+        np.asarray(rights, dtype=np.int64),
+        depth,
+    )
 
 
 def _kmeans_plusplus(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> np.ndarray:
     # Leaf order of a KD-tree makes consecutive rows neighbours, so the seeding kernel can skip
-    # whole blocks of rows that a new seed cannot bring closer.
-    tree = cKDTree(X, leafsize=_SEED_BLOCK, balanced_tree=False)
+    # whole subtrees of rows that a new seed cannot bring closer.
+    tree = cKDTree(X, leafsize=_SEED_LEAF, balanced_tree=False)
     order = tree.indices
     ordered = np.ascontiguousarray(X[order])
-    b_start, b_stop = _leaf_ranges(tree)
+    n_start, n_stop, n_right, depth = _tree_nodes(tree)
     n_trials = 2 + int(np.log(n_cells))  # scikit-learn's greedy k-means++
     first = int(gen.integers(X.shape[0]))
     uniforms = gen.random((n_cells, n_trials))
     chosen, nearest, dist2 = _kern.kmeanspp_seed(
-        ordered, n_cells, first, uniforms, b_start, b_stop, _SEED_GROUP
+        ordered, n_cells, first, uniforms, n_start, n_stop, n_right, depth
     )
     if chosen[-1] < 0:
         n_distinct = np.unique(X, axis=0).shape[0]

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.base import clone
@@ -9,6 +10,7 @@ from sklearn.cluster import KMeans
 
 from infocontrol import GridDiscretizer, VoronoiDiscretizer
 from infocontrol._kernels import voronoi as kern
+from infocontrol.discretize import _tree_nodes
 from infocontrol.exceptions import NotFittedError
 
 
@@ -165,18 +167,76 @@ def test_bad_input_is_named():
         VoronoiDiscretizer(2, categorical=[5]).fit(X)
 
 
+def naive_greedy_kmeanspp(X, n_centers, first, uniforms):
+    """Greedy k-means++ with full distance vectors: D^2 sampling by a cumulative sum over the
+    rows in order, then the candidate that lowers the potential most (small inputs only)."""
+    dist = ((X - X[first]) ** 2).sum(axis=1)
+    chosen = [first]
+    for j in range(1, n_centers):
+        best, best_gain, best_dist = -1, -1.0, None
+        for u in uniforms[j]:
+            pick = int(np.searchsorted(np.cumsum(dist), u * dist.sum(), side="right"))
+            candidate = np.minimum(dist, ((X - X[pick]) ** 2).sum(axis=1))
+            gain = dist.sum() - candidate.sum()
+            if gain > best_gain:
+                best, best_gain, best_dist = pick, gain, candidate
+        chosen.append(best)
+        dist = best_dist
+    return np.array(chosen), dist
+
+
+def halving_tree(n, leaf):
+    """Pre-order binary tree over row ranges, halved down to ``leaf`` rows: the kernel's
+    node arrays for rows in any order."""
+    starts, stops, rights = [], [], []
+
+    def build(lo, hi, level):
+        index = len(starts)
+        starts.append(lo), stops.append(hi), rights.append(-1)
+        if hi - lo <= leaf:
+            return level
+        mid = (lo + hi) // 2
+        depth = build(lo, mid, level + 1)
+        rights[index] = len(starts)
+        return max(depth, build(mid, hi, level + 1))
+
+    depth = build(0, n, 0)
+    return (np.array(starts), np.array(stops), np.array(rights), depth)
+
+
+def test_seeding_kernel_matches_naive_greedy_kmeanspp_on_a_kdtree():
+    rng = np.random.default_rng(3)
+    X = clustered(600, 3, 12, rng, spread=0.5)
+    tree = cKDTree(X, leafsize=8, balanced_tree=False)
+    ordered = np.ascontiguousarray(X[tree.indices])
+    uniforms = rng.random((40, 5))
+    chosen, nearest, dist = kern.kmeanspp_seed(ordered, 40, 7, uniforms, *_tree_nodes(tree))
+    ref_chosen, ref_dist = naive_greedy_kmeanspp(ordered, 40, 7, uniforms)
+    np.testing.assert_array_equal(chosen, ref_chosen)
+    np.testing.assert_allclose(dist, ref_dist, rtol=1e-12, atol=1e-12)
+    idx, _ = naive_nearest(ordered, ordered[chosen])
+    np.testing.assert_array_equal(chosen[nearest], chosen[idx])
+
+
 def test_seeding_kernel_returns_distinct_rows_and_their_nearest_seed():
-    # Rows in random order: the pruning must stay exact however loose the bounding balls.
+    # Rows in random order: the pruning must stay exact however loose the bounding boxes.
     rng = np.random.default_rng(4)
     X = np.ascontiguousarray(rng.normal(size=(700, 3)))
     uniforms = rng.random((50, 4))
-    starts = np.arange(0, 700, 16)
-    stops = np.minimum(starts + 16, 700)
-    chosen, nearest, dist = kern.kmeanspp_seed(X, 50, 5, uniforms, starts, stops, 8)
+    chosen, nearest, dist = kern.kmeanspp_seed(X, 50, 5, uniforms, *halving_tree(700, 16))
     assert chosen[0] == 5 and len(set(chosen.tolist())) == 50
     idx, d2 = naive_nearest(X, X[chosen])
     np.testing.assert_allclose(dist, d2)
     np.testing.assert_array_equal(chosen[nearest], chosen[idx])
+    ref_chosen, _ = naive_greedy_kmeanspp(X, 50, 5, uniforms)
+    np.testing.assert_array_equal(chosen, ref_chosen)
+
+
+def test_seeding_kernel_stops_when_every_point_is_a_seed():
+    X = np.ascontiguousarray(np.repeat(np.eye(3), 4, axis=0))
+    chosen, _, dist = kern.kmeanspp_seed(X, 5, 0, np.full((5, 3), 0.5), *halving_tree(12, 2))
+    assert sorted(X[chosen[:3]].argmax(axis=1).tolist()) == [0, 1, 2]
+    assert chosen[3:].tolist() == [-1, -1] and not dist.any()
 
 
 def test_grid_matches_a_digitize_reference():

@@ -1,4 +1,4 @@
-"""Kernels of the Voronoi discretizer: k-means++ seeding and Hamerly-bounded Lloyd steps.
+"""Kernels of the Voronoi discretizer: k-means++ seeding on a KD-tree and bounded Lloyd steps.
 
 Private: no validation here (``infocontrol.discretize`` validates and converts first). Arrays are
 C-contiguous float64 (points, centres, bounds) and int64 (labels). No kernel allocates anything of
@@ -12,40 +12,34 @@ from infocontrol._kernels import JIT
 
 
 @njit(**JIT)
-def _bounding_spheres(X, starts, stops):
-    """Centre and radius of the ball around each contiguous row range [starts[b], stops[b])."""
+def _node_boxes(X, n_start, n_stop):
+    """Bounding box of the rows [n_start[b], n_stop[b]) of every node: row b holds the lower
+    corner in its first d entries and the upper corner in its last d (one cache-friendly row)."""
     d = X.shape[1]
-    n_blocks = starts.size
-    centre = np.zeros((n_blocks, d))
-    radius = np.zeros(n_blocks)
-    for b in range(n_blocks):
-        m = stops[b] - starts[b]
-        for i in range(starts[b], stops[b]):
-            for t in range(d):
-                centre[b, t] += X[i, t]
+    box = np.empty((n_start.size, 2 * d))
+    for b in range(n_start.size):
         for t in range(d):
-            centre[b, t] /= m
-        r = 0.0
-        for i in range(starts[b], stops[b]):
-            acc = 0.0
+            box[b, t] = X[n_start[b], t]
+            box[b, d + t] = X[n_start[b], t]
+        for i in range(n_start[b], n_stop[b]):
             for t in range(d):
-                diff = X[i, t] - centre[b, t]
-                acc += diff * diff
-            if acc > r:
-                r = acc
-        radius[b] = np.sqrt(r)
-    return centre, radius
+                v = X[i, t]
+                box[b, t] = min(box[b, t], v)
+                box[b, d + t] = max(box[b, d + t], v)
+    return box
 
 
 @njit(**JIT)
-def _may_improve(X, p, centre, radius, b, max_dist):
-    """Can point p be closer than sqrt(max_dist) to any row of the ball b?"""
+def _may_improve(X, p, box, b, max_dist):
+    """Can point p be closer than sqrt(max_dist) to any row in the box of node b?"""
+    d = X.shape[1]
     acc = 0.0
-    for t in range(X.shape[1]):
-        diff = X[p, t] - centre[b, t]
-        acc += diff * diff
-    gap = np.sqrt(acc) - radius[b]
-    return gap <= 0.0 or gap * gap < max_dist
+    for t in range(d):
+        v = X[p, t]
+        # Branch-free distance to the interval [lo, hi]: the pruning test runs in a tight loop.
+        gap = max(max(box[b, t] - v, v - box[b, d + t]), 0.0)
+        acc += gap * gap
+    return acc < max_dist
 
 
 @njit(**JIT)
@@ -54,15 +48,13 @@ def _improvement(X, p, dist, start, stop, apply, nearest, j):
     d = X.shape[1]
     gain = 0.0
     for i in range(start, stop):
-        di = dist[i]
+        # No early exit over the coordinates: with few of them the branch costs more than it saves.
         acc = 0.0
         for t in range(d):
             diff = X[i, t] - X[p, t]
             acc += diff * diff
-            if acc >= di:
-                break
-        if acc < di:
-            gain += di - acc
+        if acc < dist[i]:
+            gain += dist[i] - acc
             if apply:
                 dist[i] = acc
                 nearest[i] = j
@@ -70,46 +62,24 @@ def _improvement(X, p, dist, start, stop, apply, nearest, j):
 
 
 @njit(**JIT)
-def _ranges(n_items, fanout):
-    """Start and stop of consecutive runs of ``fanout`` items."""
-    n_runs = (n_items + fanout - 1) // fanout
-    start = np.arange(n_runs) * fanout
-    return start, np.minimum(start + fanout, n_items)
-
-
-@njit(**JIT)
-def _walk(target, sums, lo, hi):
-    """Node in [lo, hi) where the running sum passes ``target``; returns (node, remainder)."""
-    node = lo
-    while node < hi - 1 and target >= sums[node]:
-        target -= sums[node]
-        node += 1
-    return node, target
-
-
-@njit(**JIT)
-def _refresh(values, start, stop, sums, maxima, node, leaf):
-    """Recompute the sum and maximum of a node from its children (never decremented)."""
+def _leaf_sum_max(dist, start, stop):
     s, m = 0.0, 0.0
-    for c in range(start, stop):
-        if leaf:
-            s += values[c]
-            m = max(m, values[c])
-        else:
-            s += sums[c]
-            m = max(m, maxima[c])
+    for i in range(start, stop):
+        s += dist[i]
+        m = max(m, dist[i])
     return s, m
 
 
 @njit(**JIT)
-def kmeanspp_seed(X, n_centers, first, uniforms, b_start, b_stop, fanout):
+def kmeanspp_seed(X, n_centers, first, uniforms, n_start, n_stop, n_right, max_depth):
     """Indices of ``n_centers`` greedy k-means++ seeds (D^2 sampling, Arthur & Vassilvitskii).
 
-    ``X`` must be in a spatially coherent row order (the leaf order of a KD-tree): rows are
-    cut into blocks [b_start[b], b_stop[b]) (the tree's leaves), consecutive blocks into groups
-    and groups into super-groups of ``fanout`` each. Every node keeps a bounding ball and the
-    sum and maximum of the squared distances to the nearest seed below it, so a new seed only
-    visits the balls it can improve. ``first`` is the index of the first seed;
+    The rows of ``X`` are in the leaf order of a binary space-partitioning tree (a KD-tree)
+    whose nodes are given in pre-order: node b covers rows [n_start[b], n_stop[b]), its left
+    child is b + 1 and its right child n_right[b] (-1 for a leaf); ``max_depth`` bounds the
+    depth. Every node keeps a bounding box and the sum and maximum of the squared distances of
+    its rows to their nearest seed, so D^2 sampling walks down the sums and a candidate seed
+    only visits the boxes it can improve. ``first`` is the index of the first seed;
     ``uniforms[j, trial]`` in [0, 1) draws candidate ``trial`` of seed j; of the candidates, the
     one that lowers the potential most is kept (scikit-learn's greedy variant). All randomness
     comes from the caller. Memory O(n). Returns the seed indices (-1 from the first seed that
@@ -117,15 +87,9 @@ def kmeanspp_seed(X, n_centers, first, uniforms, b_start, b_stop, fanout):
     row and the squared distance to it.
     """
     n, d = X.shape
+    n_nodes = n_start.size
     n_trials = uniforms.shape[1]
-    g_start, g_stop = _ranges(b_start.size, fanout)
-    s_start, s_stop = _ranges(g_start.size, fanout)
-    b_centre, b_radius = _bounding_spheres(X, b_start, b_stop)
-    g_rows = b_start[g_start], b_stop[g_stop - 1]
-    g_centre, g_radius = _bounding_spheres(X, g_rows[0], g_rows[1])
-    s_centre, s_radius = _bounding_spheres(X, g_rows[0][s_start], g_rows[1][s_stop - 1])
-    n_b, n_g, n_s = b_start.size, g_start.size, s_start.size
-
+    box = _node_boxes(X, n_start, n_stop)
     dist = np.empty(n)
     nearest = np.zeros(n, dtype=np.int64)
     for i in range(n):
@@ -134,52 +98,63 @@ def kmeanspp_seed(X, n_centers, first, uniforms, b_start, b_stop, fanout):
             diff = X[i, t] - X[first, t]
             acc += diff * diff
         dist[i] = acc
-    b_sum, b_max = np.zeros(n_b), np.zeros(n_b)
-    g_sum, g_max = np.zeros(n_g), np.zeros(n_g)
-    s_sum, s_max = np.zeros(n_s), np.zeros(n_s)
-    for b in range(n_b):
-        b_sum[b], b_max[b] = _refresh(dist, b_start[b], b_stop[b], b_sum, b_max, b, True)
-    for g in range(n_g):
-        g_sum[g], g_max[g] = _refresh(dist, g_start[g], g_stop[g], b_sum, b_max, g, False)
-    for u in range(n_s):
-        s_sum[u], s_max[u] = _refresh(dist, s_start[u], s_stop[u], g_sum, g_max, u, False)
-
+    node_sum = np.zeros(n_nodes)
+    node_max = np.zeros(n_nodes)
+    for b in range(n_nodes - 1, -1, -1):  # pre-order: children come after their parent
+        r = n_right[b]
+        if r < 0:
+            node_sum[b], node_max[b] = _leaf_sum_max(dist, n_start[b], n_stop[b])
+        else:
+            node_sum[b] = node_sum[b + 1] + node_sum[r]
+            node_max[b] = max(node_max[b + 1], node_max[r])
+    # Depth-first, left child first: leaves are visited in row order, so the gains sum the
+    # same way whatever the tree prunes.
+    stack = np.empty(max_depth + 2, dtype=np.int64)
+    touched = np.empty(n_nodes, dtype=np.int64)
     chosen = np.empty(n_centers, dtype=np.int64)
     chosen[0] = first
     for j in range(1, n_centers):
-        total = s_sum.sum()
+        total = node_sum[0]
         best, best_gain = -1, -1.0
         for trial in range(n_trials):
             if total <= 0.0:
                 break
-            su, target = _walk(uniforms[j, trial] * total, s_sum, 0, n_s)
-            g, target = _walk(target, g_sum, s_start[su], s_stop[su])
-            b, target = _walk(target, b_sum, g_start[g], g_stop[g])
-            pick = b_stop[b] - 1
-            for i in range(b_start[b], b_stop[b]):
+            target = uniforms[j, trial] * total
+            b = 0
+            while n_right[b] >= 0:
+                if target >= node_sum[b + 1]:
+                    target -= node_sum[b + 1]
+                    b = n_right[b]
+                else:
+                    b += 1
+            pick = n_stop[b] - 1
+            for i in range(n_start[b], n_stop[b]):
                 if target < dist[i]:
                     pick = i
                     break
                 target -= dist[i]
             if dist[pick] <= 0.0:
-                # Rounding landed on an existing seed: take the farthest row of the block.
-                for i in range(b_start[b], b_stop[b]):
+                # Rounding landed on an existing seed: take the farthest row of the leaf.
+                for i in range(n_start[b], n_stop[b]):
                     if dist[i] > dist[pick]:
                         pick = i
                 if dist[pick] <= 0.0:
                     continue
             gain = 0.0
-            for su in range(n_s):
-                if not _may_improve(X, pick, s_centre, s_radius, su, s_max[su]):
+            stack[0] = 0
+            top = 1
+            while top:
+                top -= 1
+                b = stack[top]
+                if not _may_improve(X, pick, box, b, node_max[b]):
                     continue
-                for g in range(s_start[su], s_stop[su]):
-                    if not _may_improve(X, pick, g_centre, g_radius, g, g_max[g]):
-                        continue
-                    for b in range(g_start[g], g_stop[g]):
-                        if _may_improve(X, pick, b_centre, b_radius, b, b_max[b]):
-                            gain += _improvement(
-                                X, pick, dist, b_start[b], b_stop[b], False, nearest, j
-                            )
+                r = n_right[b]
+                if r < 0:
+                    gain += _improvement(X, pick, dist, n_start[b], n_stop[b], False, nearest, j)
+                else:
+                    stack[top] = r
+                    stack[top + 1] = b + 1
+                    top += 2
             if gain > best_gain:
                 best, best_gain = pick, gain
         if best < 0:
@@ -187,20 +162,30 @@ def kmeanspp_seed(X, n_centers, first, uniforms, b_start, b_stop, fanout):
             chosen[j:] = -1
             return chosen, nearest, dist
         chosen[j] = best
-        for su in range(n_s):
-            if not _may_improve(X, best, s_centre, s_radius, su, s_max[su]):
+        n_touched = 0
+        stack[0] = 0
+        top = 1
+        while top:
+            top -= 1
+            b = stack[top]
+            if not _may_improve(X, best, box, b, node_max[b]):
                 continue
-            for g in range(s_start[su], s_stop[su]):
-                if not _may_improve(X, best, g_centre, g_radius, g, g_max[g]):
-                    continue
-                for b in range(g_start[g], g_stop[g]):
-                    if _may_improve(X, best, b_centre, b_radius, b, b_max[b]):
-                        if _improvement(X, best, dist, b_start[b], b_stop[b], True, nearest, j):
-                            b_sum[b], b_max[b] = _refresh(
-                                dist, b_start[b], b_stop[b], b_sum, b_max, b, True
-                            )
-                g_sum[g], g_max[g] = _refresh(dist, g_start[g], g_stop[g], b_sum, b_max, g, False)
-            s_sum[su], s_max[su] = _refresh(dist, s_start[su], s_stop[su], g_sum, g_max, su, False)
+            r = n_right[b]
+            if r < 0:
+                if _improvement(X, best, dist, n_start[b], n_stop[b], True, nearest, j):
+                    node_sum[b], node_max[b] = _leaf_sum_max(dist, n_start[b], n_stop[b])
+            else:
+                touched[n_touched] = b
+                n_touched += 1
+                stack[top] = r
+                stack[top + 1] = b + 1
+                top += 2
+        # Children before parents: the reverse of the pre-order in which they were touched.
+        for k in range(n_touched - 1, -1, -1):
+            b = touched[k]
+            r = n_right[b]
+            node_sum[b] = node_sum[b + 1] + node_sum[r]
+            node_max[b] = max(node_max[b + 1], node_max[r])
     return chosen, nearest, dist
 
 
