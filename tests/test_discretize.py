@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from scipy.spatial import cKDTree
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial import cKDTree
 from sklearn.base import clone
 from sklearn.cluster import KMeans
 
