@@ -26,6 +26,9 @@ _SEED_LEAF = 16
 _N_NEIGHBOURS = 48
 # Neighbour lists are rebuilt once the centres have moved by this fraction of their radius.
 _REFRESH = 0.2
+# Centres that moved most since the lists were built, measured exactly instead of bounded.
+_N_FAST = 16
+_NO_CENTRES = np.zeros(0, dtype=np.int64)
 
 
 def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
@@ -214,16 +217,27 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
             # oscillate keep their lists useful).
             moved = np.sqrt(((centers - list_centers) ** 2).sum(axis=1))
             moved_most = moved.max()
+            fast = _NO_CENTRES
             if moved_most > _REFRESH * np.median(list_radius):
                 tree = cKDTree(centers)
                 neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
-                radius, list_centers = list_radius, centers
+                radius = radius_slow = list_radius
+                list_centers = centers
             else:
                 # Keep the lists; a centre outside c's list can have come closer to c by at
-                # most the displacement of c plus the largest displacement of any centre.
+                # most the displacement of c plus the largest displacement of any centre
+                # (``radius``), or of any centre but the fastest few (``radius_slow``).
                 tree = None
                 _kern.refresh_neighbour_distances(centers, neighbours, neighbour_dist)
-                radius = list_radius - moved - moved_most
+                radius = radius_slow = list_radius - moved - moved_most
+                if n_centers > _N_FAST + 1:
+                    # Usually a handful of centres move far more than the rest: measured
+                    # exactly in the assignment, they need not loosen every other bound.
+                    by_moved = np.argpartition(moved, n_centers - _N_FAST - 1)
+                    slow_most = moved[by_moved[n_centers - _N_FAST - 1]]
+                    if slow_most < moved_most:
+                        fast = np.sort(by_moved[n_centers - _N_FAST :])
+                        radius_slow = list_radius - moved - slow_most
             half_separation = 0.5 * np.minimum(neighbour_dist[:, 0], radius)
             candidates = _kern.filter_candidates(
                 X, centers, labels, upper, lower, drift, local_drift, old_radius, half_separation
@@ -239,6 +253,8 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
                     neighbours,
                     neighbour_dist,
                     radius,
+                    fast,
+                    radius_slow,
                 )
                 hard = candidates[flagged]
                 if hard.size:

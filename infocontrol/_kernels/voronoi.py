@@ -262,7 +262,7 @@ def squared_distance_to_assigned(X, centers, labels):
 
 @njit(**JIT)
 def assign_with_neighbours(
-    X, centers, points, labels, upper, lower, neighbours, neighbour_dist, radius
+    X, centers, points, labels, upper, lower, neighbours, neighbour_dist, radius, fast, radius_slow
 ):
     """Reassign ``points`` by searching only the centres near each point's own centre.
 
@@ -270,8 +270,9 @@ def assign_with_neighbours(
     d(c, c*) <= 2 d(x, c), so only neighbours closer than 2 d(x, c) can win, and every centre
     beyond the list is at least radius[c] - d(x, c) away (``neighbours[c]``: the nearest other
     centres of c by increasing distance; ``radius[c]``: a lower bound on the distance from c to
-    any centre outside its list). Points the list does not settle are
-    flagged for an exact search.
+    any centre outside its list). When that does not settle x, the few centres that moved most
+    (``fast``) are measured exactly, and every other centre outside the list is at least
+    radius_slow[c] - d(x, c) away. Points still not settled are flagged for an exact search.
     Labels and bounds are updated in place; returns (flagged mask over ``points``, labels
     changed).
     """
@@ -282,16 +283,15 @@ def assign_with_neighbours(
     for k in range(points.size):
         i = points[k]
         c = labels[i]
-        r = c
         u = upper[i]
         best, best_d, second = c, u, np.inf
-        rest = radius[r] - u
+        cut = np.inf
         for j in range(m):
-            if neighbour_dist[r, j] >= 2.0 * u:
+            if neighbour_dist[c, j] >= 2.0 * u:
                 # Sorted rows: this and every further listed centre is at least u away.
-                rest = min(rest, neighbour_dist[r, j] - u)
+                cut = neighbour_dist[c, j] - u
                 break
-            cc = neighbours[r, j]
+            cc = neighbours[c, j]
             acc = 0.0
             for t in range(d):
                 diff = X[i, t] - centers[cc, t]
@@ -302,6 +302,22 @@ def assign_with_neighbours(
                 best, best_d = cc, dd
             elif dd < second:
                 second = dd
+        rest = min(radius[c] - u, cut)
+        if best_d > rest and fast.size:
+            for cc in fast:
+                if cc == best:  # a listed centre measured twice is harmless, the best is not
+                    continue
+                acc = 0.0
+                for t in range(d):
+                    diff = X[i, t] - centers[cc, t]
+                    acc += diff * diff
+                dd = np.sqrt(acc)
+                if dd < best_d:
+                    second = best_d
+                    best, best_d = cc, dd
+                elif dd < second:
+                    second = dd
+            rest = min(radius_slow[c] - u, cut)
         if best_d > rest:
             flagged[k] = True
             continue
