@@ -182,6 +182,8 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
         lower = np.zeros(X.shape[0])  # unknown: every point gets checked once
     if n_centers > 1:
         neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
+        c_start, c_stop, c_right, _ = _tree_nodes(tree)
+        c_order = tree.indices
         radius, list_centers = list_radius, centers
     path = [float(_kern.squared_distance_to_assigned(X, centers, labels).sum())]
     n_iter = 0
@@ -221,13 +223,14 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
             if moved_most > _REFRESH * np.median(list_radius):
                 tree = cKDTree(centers)
                 neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
+                c_start, c_stop, c_right, _ = _tree_nodes(tree)
+                c_order = tree.indices
                 radius = radius_slow = list_radius
                 list_centers = centers
             else:
                 # Keep the lists; a centre outside c's list can have come closer to c by at
                 # most the displacement of c plus the largest displacement of any centre
                 # (``radius``), or of any centre but the fastest few (``radius_slow``).
-                tree = None
                 _kern.refresh_neighbour_distances(centers, neighbours, neighbour_dist)
                 radius = radius_slow = list_radius - moved - moved_most
                 if n_centers > _N_FAST + 1:
@@ -243,27 +246,18 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
                 X, centers, labels, upper, lower, drift, local_drift, old_radius, half_separation
             )
             if candidates.size:
-                flagged, n_changed = _kern.assign_with_neighbours(
+                # Boxes around the centres' current positions, on the tree's fixed partition.
+                box = _kern.node_boxes(centers[c_order], c_start, c_stop)
+                n_changed = _kern.assign_with_neighbours(
                     X,
                     centers,
                     candidates,
                     labels,
                     upper,
                     lower,
-                    neighbours,
-                    neighbour_dist,
-                    radius,
-                    fast,
-                    radius_slow,
+                    (neighbours, neighbour_dist, radius, fast, radius_slow),
+                    (box, c_start, c_stop, c_right, c_order),
                 )
-                hard = candidates[flagged]
-                if hard.size:
-                    tree = cKDTree(centers) if tree is None else tree
-                    new_labels, new_upper, new_lower = _nearest_two(tree, X[hard], n_centers)
-                    n_changed += int(np.count_nonzero(new_labels != labels[hard]))
-                    labels[hard] = new_labels
-                    upper[hard] = new_upper
-                    lower[hard] = new_lower
         path.append(float(_kern.squared_distance_to_assigned(X, centers, labels).sum()))
         if n_changed == 0 or float((drift**2).sum()) <= tol:
             break

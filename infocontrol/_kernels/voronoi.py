@@ -12,7 +12,7 @@ from infocontrol._kernels import JIT
 
 
 @njit(**JIT)
-def _node_boxes(X, n_start, n_stop):
+def node_boxes(X, n_start, n_stop):
     """Bounding box of the rows [n_start[b], n_stop[b]) of every node: row b holds the lower
     corner in its first d entries and the upper corner in its last d (one cache-friendly row)."""
     d = X.shape[1]
@@ -89,7 +89,7 @@ def kmeanspp_seed(X, n_centers, first, uniforms, n_start, n_stop, n_right, max_d
     n, d = X.shape
     n_nodes = n_start.size
     n_trials = uniforms.shape[1]
-    box = _node_boxes(X, n_start, n_stop)
+    box = node_boxes(X, n_start, n_stop)
     dist = np.empty(n)
     nearest = np.zeros(n, dtype=np.int64)
     for i in range(n):
@@ -261,9 +261,69 @@ def squared_distance_to_assigned(X, centers, labels):
 
 
 @njit(**JIT)
-def assign_with_neighbours(
-    X, centers, points, labels, upper, lower, neighbours, neighbour_dist, radius, fast, radius_slow
-):
+def _box_distance2(X, i, box, b):
+    """Squared distance from row i to the box of node b (0 inside)."""
+    d = X.shape[1]
+    acc = 0.0
+    for t in range(d):
+        v = X[i, t]
+        gap = max(max(box[b, t] - v, v - box[b, d + t]), 0.0)
+        acc += gap * gap
+    return acc
+
+
+@njit(**JIT)
+def _tree_search(X, i, centers, tree, stack, bound, best, best_d, second):
+    """Exact nearest centre of row i and a lower bound on the distance to every other centre,
+    pruning a KD-tree over the centres with the distances already known (``best`` at
+    ``best_d``, another centre at ``second``).
+
+    ``tree`` is (box, start, stop, right, order): nodes in pre-order as in ``kmeanspp_seed``,
+    over the centres ``order[start:stop]``, with boxes around their current positions. The
+    nearer child is searched first; ``stack`` and ``bound`` are scratch space. Subtrees that
+    cannot hold a nearer centre are skipped, and the nearest of their boxes bounds the rest.
+    """
+    box, start, stop, right, order = tree
+    d = X.shape[1]
+    stack[0] = 0
+    bound[0] = _box_distance2(X, i, box, 0)
+    top = 1
+    skipped = np.inf
+    while top:
+        top -= 1
+        b = stack[top]
+        if bound[top] >= best_d * best_d:
+            skipped = min(skipped, bound[top])
+            continue
+        r = right[b]
+        if r >= 0:
+            near, far = b + 1, r
+            d_near, d_far = _box_distance2(X, i, box, near), _box_distance2(X, i, box, far)
+            if d_far < d_near:
+                near, far, d_near, d_far = far, near, d_far, d_near
+            stack[top], bound[top] = far, d_far
+            stack[top + 1], bound[top + 1] = near, d_near
+            top += 2
+            continue
+        for s in range(start[b], stop[b]):
+            cc = order[s]
+            if cc == best:  # a centre measured twice is harmless, the best one is not
+                continue
+            acc = 0.0
+            for t in range(d):
+                diff = X[i, t] - centers[cc, t]
+                acc += diff * diff
+            dd = np.sqrt(acc)
+            if dd < best_d:
+                second = best_d
+                best, best_d = cc, dd
+            elif dd < second:
+                second = dd
+    return best, best_d, min(second, np.sqrt(skipped))
+
+
+@njit(**JIT)
+def assign_with_neighbours(X, centers, points, labels, upper, lower, lists, tree):
     """Reassign ``points`` by searching only the centres near each point's own centre.
 
     For the point x in centre c (exact distance ``upper``), the nearest centre c* satisfies
@@ -272,19 +332,23 @@ def assign_with_neighbours(
     centres of c by increasing distance; ``radius[c]``: a lower bound on the distance from c to
     any centre outside its list). When that does not settle x, the few centres that moved most
     (``fast``) are measured exactly, and every other centre outside the list is at least
-    radius_slow[c] - d(x, c) away. Points still not settled are flagged for an exact search.
-    Labels and bounds are updated in place; returns (flagged mask over ``points``, labels
-    changed).
+    radius_slow[c] - d(x, c) away; ``lists`` is (neighbours, neighbour_dist, radius, fast,
+    radius_slow). Points still not settled get an exact search of ``tree`` (see
+    ``_tree_search``). Labels and bounds are updated in place; returns the number of labels
+    changed.
     """
+    neighbours, neighbour_dist, radius, fast, radius_slow = lists
     d = X.shape[1]
     m = neighbours.shape[1]
-    flagged = np.zeros(points.size, dtype=np.bool_)
+    stack = np.empty(tree[0].shape[0], dtype=np.int64)
+    bound = np.empty(tree[0].shape[0])
     n_changed = 0
     for k in range(points.size):
         i = points[k]
         c = labels[i]
         u = upper[i]
-        best, best_d, second = c, u, np.inf
+        # Squared distances in the scans: one square root per point, not per centre.
+        best, best2, second2 = c, u * u, np.inf
         cut = np.inf
         for j in range(m):
             if neighbour_dist[c, j] >= 2.0 * u:
@@ -296,13 +360,13 @@ def assign_with_neighbours(
             for t in range(d):
                 diff = X[i, t] - centers[cc, t]
                 acc += diff * diff
-            dd = np.sqrt(acc)
-            if dd < best_d:
-                second = best_d
-                best, best_d = cc, dd
-            elif dd < second:
-                second = dd
+            if acc < best2:
+                second2 = best2
+                best, best2 = cc, acc
+            elif acc < second2:
+                second2 = acc
         rest = min(radius[c] - u, cut)
+        best_d = u if best == c else np.sqrt(best2)
         if best_d > rest and fast.size:
             for cc in fast:
                 if cc == best:  # a listed centre measured twice is harmless, the best is not
@@ -311,22 +375,25 @@ def assign_with_neighbours(
                 for t in range(d):
                     diff = X[i, t] - centers[cc, t]
                     acc += diff * diff
-                dd = np.sqrt(acc)
-                if dd < best_d:
-                    second = best_d
-                    best, best_d = cc, dd
-                elif dd < second:
-                    second = dd
+                if acc < best2:
+                    second2 = best2
+                    best, best2 = cc, acc
+                elif acc < second2:
+                    second2 = acc
             rest = min(radius_slow[c] - u, cut)
+            best_d = u if best == c else np.sqrt(best2)
+        second = np.sqrt(second2)
         if best_d > rest:
-            flagged[k] = True
-            continue
+            best, best_d, second = _tree_search(
+                X, i, centers, tree, stack, bound, best, best_d, second
+            )
+            rest = np.inf
         if best != c:
             n_changed += 1
         labels[i] = best
         upper[i] = best_d
         lower[i] = min(second, rest)
-    return flagged, n_changed
+    return n_changed
 
 
 @njit(**JIT)
