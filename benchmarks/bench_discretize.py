@@ -5,7 +5,8 @@ Usage: PYTHONPATH=. python benchmarks/bench_discretize.py [--quick] [--gaussian]
 Data: observation-like point clouds (a 5-dimensional latent configuration mapped smoothly into
 n_features distances, like the perception of the mediated-interaction domain), plus a Gaussian
 cloud, the hardest case for KD-trees. KMeans runs with n_init=1, k-means++ and its default tol
-(the same convergence criterion as ours) and max_iter large enough to converge.
+(the same convergence criterion as ours) and max_iter large enough to converge. scikit-learn
+uses every core (OpenMP), so ours runs with n_jobs=-1; the per-core line holds both to one.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ def run(name, X, k, with_sklearn, seeds=(0,), sklearn_iterations=None):
     ratios, its, sk_its = [], [], []
     for seed in seeds:
         t = time.perf_counter()
-        ours = VoronoiDiscretizer(k, max_iter=1000, rng=seed).fit(X)
+        ours = VoronoiDiscretizer(k, max_iter=1000, n_jobs=-1, rng=seed).fit(X)
         t_ours += time.perf_counter() - t
         its.append(ours.n_iter_)
         if sklearn_iterations:
@@ -68,15 +69,18 @@ def split(X, k, seed=0):
     _kmeans_plusplus(X, k, np.random.default_rng(seed))
     seed_ours = time.perf_counter() - t
     t = time.perf_counter()
-    VoronoiDiscretizer(k, max_iter=1000, rng=seed).fit(X)
+    VoronoiDiscretizer(k, max_iter=1000, n_jobs=-1, rng=seed).fit(X)
     lloyd_ours = time.perf_counter() - t - seed_ours
+    t = time.perf_counter()
+    VoronoiDiscretizer(k, max_iter=1000, n_jobs=1, rng=seed).fit(X)
+    one_thread_ours = time.perf_counter() - t
     t = time.perf_counter()
     centres, _ = kmeans_plusplus(X, k, random_state=seed)
     seed_sk = time.perf_counter() - t
     t = time.perf_counter()
     KMeans(k, init=centres, n_init=1, max_iter=1000).fit(X)
     lloyd_sk = time.perf_counter() - t
-    # Per core: scikit-learn's OpenMP threads limited to one, as our kernels are single-threaded.
+    # Per core: scikit-learn's OpenMP threads limited to one, ours with n_jobs=1.
     with threadpool_limits(1):
         t = time.perf_counter()
         KMeans(k, n_init=1, max_iter=1000, random_state=seed).fit(X)
@@ -85,8 +89,8 @@ def split(X, k, seed=0):
         f"{'':18s} seed {seed}: seeding ours {seed_ours:.2f} s, sklearn {seed_sk:.2f} s "
         f"(x{seed_sk / seed_ours:.1f}); Lloyd ours {lloyd_ours:.2f} s, sklearn {lloyd_sk:.2f} s "
         f"(x{lloyd_sk / lloyd_ours:.1f})\n"
-        f"{'':18s} per core (sklearn on one thread): {one_thread_sk:.2f} s, "
-        f"x{one_thread_sk / (seed_ours + lloyd_ours):.1f}",
+        f"{'':18s} per core (one thread each): ours {one_thread_ours:.2f} s, sklearn "
+        f"{one_thread_sk:.2f} s, x{one_thread_sk / one_thread_ours:.1f}",
         flush=True,
     )
 

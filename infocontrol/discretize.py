@@ -7,6 +7,8 @@ entropy. Both discretizers are scikit-learn transformers (``get_params``, ``clon
 from __future__ import annotations
 
 import numbers
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -29,6 +31,65 @@ _REFRESH = 0.2
 # Centres that moved most since the lists were built, measured exactly instead of bounded.
 _N_FAST = 16
 _NO_CENTRES = np.zeros(0, dtype=np.int64)
+# Fewest rows per thread: below this a thread's hand-off costs more than it saves.
+_MIN_ROWS_PER_THREAD = 2048
+
+
+class _RowChunks:
+    """Run a kernel over contiguous chunks of rows on up to ``n_threads`` threads.
+
+    The kernels release the GIL, each chunk writes only its own rows, and the results come back
+    in chunk order: the outcome is the same for any number of threads. Threads live only as
+    long as the ``with`` block, so none is left running when a process forks later.
+    """
+
+    def __init__(self, n_threads: int):
+        self.n_threads = n_threads
+        self._pool = None
+
+    def __enter__(self):
+        if self.n_threads > 1:
+            self._pool = ThreadPoolExecutor(self.n_threads - 1)
+        return self
+
+    def __exit__(self, *exc):
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def map(self, kernel, n_rows: int, *args) -> list:
+        """``[kernel(*args, start, stop) for each chunk]``, the first on the calling thread."""
+        n_chunks = max(1, min(self.n_threads, n_rows // _MIN_ROWS_PER_THREAD))
+        if n_chunks == 1 or self._pool is None:
+            return [kernel(*args, 0, n_rows)]
+        edges = np.linspace(0, n_rows, n_chunks + 1).astype(np.int64)
+        rest = [
+            self._pool.submit(kernel, *args, a, b)
+            for a, b in zip(edges[1:-1], edges[2:], strict=True)
+        ]
+        return [kernel(*args, edges[0], edges[1])] + [f.result() for f in rest]
+
+
+def _assign_chunk(X, centers, candidates, labels, upper, lower, lists, tree, start, stop):
+    return _kern.assign_with_neighbours(
+        X, centers, candidates[start:stop], labels, upper, lower, lists, tree
+    )
+
+
+def _resolve_n_jobs(n_jobs) -> int:
+    """Threads for ``n_jobs``: a positive int, or -1 for every core this process may use."""
+    if (
+        not isinstance(n_jobs, numbers.Integral)
+        or isinstance(n_jobs, bool)
+        or not (n_jobs == -1 or n_jobs >= 1)
+    ):
+        raise ValueError(
+            f"The 'n_jobs' parameter of {_OWNER} must be a positive int or -1 (every core). "
+            f"Got {n_jobs!r} instead."
+        )
+    if n_jobs == -1:
+        return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return int(n_jobs)
 
 
 def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
@@ -140,19 +201,19 @@ def _random_subset(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> np.
     return distinct[np.sort(gen.choice(distinct.shape[0], size=n_cells, replace=False))], None
 
 
-def _nearest_two(tree: cKDTree, X: np.ndarray, n_centers: int):
+def _nearest_two(tree: cKDTree, X: np.ndarray, n_centers: int, workers: int):
     if n_centers == 1:
-        d, i = tree.query(X, k=1, workers=-1)
+        d, i = tree.query(X, k=1, workers=workers)
         return i.astype(np.int64), d, np.full(X.shape[0], np.inf)
-    d, i = tree.query(X, k=2, workers=-1)
+    d, i = tree.query(X, k=2, workers=workers)
     return np.ascontiguousarray(i[:, 0], dtype=np.int64), d[:, 0].copy(), d[:, 1].copy()
 
 
-def _neighbour_lists(tree: cKDTree, centers: np.ndarray):
+def _neighbour_lists(tree: cKDTree, centers: np.ndarray, workers: int):
     """Nearest other centres of every centre (by distance), and the radius the list covers."""
     m = min(centers.shape[0] - 1, _N_NEIGHBOURS)
     k = centers.shape[0]
-    dist, index = tree.query(centers, k=m + 1, workers=-1)
+    dist, index = tree.query(centers, k=m + 1, workers=workers)
     # Drop each centre itself by index, not by position: a coincident centre may come first.
     drop = index == np.arange(k)[:, None]
     drop[~drop.any(axis=1), -1] = True
@@ -164,24 +225,33 @@ def _neighbour_lists(tree: cKDTree, centers: np.ndarray):
     return neighbours, neighbour_dist, np.ascontiguousarray(radius)
 
 
-def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assignment=None):
+def _lloyd(
+    X: np.ndarray,
+    centers: np.ndarray,
+    max_iter: int,
+    tol: float,
+    assignment=None,
+    chunks: _RowChunks | None = None,
+):
     """Lloyd iterations with drift bounds and neighbour-list search; KD-tree only as fallback.
 
     ``assignment`` optionally gives (labels, distances) to the initial centres (the seeding
-    computes them). Returns centres, labels, inertia, the number of iterations and the inertia
-    after seeding and after each iteration. Labels always belong to the returned centres (every
-    iteration ends with an assignment step).
+    computes them); ``chunks`` spreads the per-point steps over threads. Returns centres,
+    labels, inertia, the number of iterations and the inertia after seeding and after each
+    iteration. Labels always belong to the returned centres (every iteration ends with an
+    assignment step).
     """
+    chunks = _RowChunks(1) if chunks is None else chunks
     n_centers = centers.shape[0]
     centers = np.ascontiguousarray(centers, dtype=np.float64)
     tree = cKDTree(centers)
     if assignment is None:
-        labels, upper, lower = _nearest_two(tree, X, n_centers)
+        labels, upper, lower = _nearest_two(tree, X, n_centers, chunks.n_threads)
     else:
         labels, upper = assignment[0].copy(), assignment[1].copy()
         lower = np.zeros(X.shape[0])  # unknown: every point gets checked once
     if n_centers > 1:
-        neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
+        neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers, chunks.n_threads)
         c_start, c_stop, c_right, _ = _tree_nodes(tree)
         c_order = tree.indices
         radius, list_centers = list_radius, centers
@@ -222,7 +292,9 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
             fast = _NO_CENTRES
             if moved_most > _REFRESH * np.median(list_radius):
                 tree = cKDTree(centers)
-                neighbours, neighbour_dist, list_radius = _neighbour_lists(tree, centers)
+                neighbours, neighbour_dist, list_radius = _neighbour_lists(
+                    tree, centers, chunks.n_threads
+                )
                 c_start, c_stop, c_right, _ = _tree_nodes(tree)
                 c_order = tree.indices
                 radius = radius_slow = list_radius
@@ -242,21 +314,36 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int, tol: float, assign
                         fast = np.sort(by_moved[n_centers - _N_FAST :])
                         radius_slow = list_radius - moved - slow_most
             half_separation = 0.5 * np.minimum(neighbour_dist[:, 0], radius)
-            candidates = _kern.filter_candidates(
-                X, centers, labels, upper, lower, drift, local_drift, old_radius, half_separation
+            per_point = (X, centers, labels, upper, lower)
+            candidates = np.concatenate(
+                chunks.map(
+                    _kern.filter_candidates,
+                    X.shape[0],
+                    *per_point,
+                    drift,
+                    local_drift,
+                    old_radius,
+                    half_separation,
+                )
             )
             if candidates.size:
                 # Boxes around the centres' current positions, on the tree's fixed partition.
                 box = _kern.node_boxes(centers[c_order], c_start, c_stop)
-                n_changed = _kern.assign_with_neighbours(
-                    X,
-                    centers,
-                    candidates,
-                    labels,
-                    upper,
-                    lower,
-                    (neighbours, neighbour_dist, radius, fast, radius_slow),
-                    (box, c_start, c_stop, c_right, c_order),
+                lists = (neighbours, neighbour_dist, radius, fast, radius_slow)
+                tree_arrays = (box, c_start, c_stop, c_right, c_order)
+                n_changed = sum(
+                    chunks.map(
+                        _assign_chunk,
+                        candidates.size,
+                        X,
+                        centers,
+                        candidates,
+                        labels,
+                        upper,
+                        lower,
+                        lists,
+                        tree_arrays,
+                    )
                 )
         path.append(float(_kern.squared_distance_to_assigned(X, centers, labels).sum()))
         if n_changed == 0 or float((drift**2).sum()) <= tol:
@@ -284,6 +371,10 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         Columns holding categories (e.g. a one-hot of the current pick). Rows with different
         values in these columns never share a cell: each combination is clustered on its own,
         with cells allotted in proportion to its number of rows (at least one each).
+    n_jobs : int, default=1
+        Threads for the per-point steps of the Lloyd iterations and the KD-tree queries; -1
+        uses every core this process may use. The result is the same for any value. Keep 1
+        inside a pool of worker processes, which already fills the cores.
     rng : None, int, SeedSequence or Generator, default=None
         Source of the seeding randomness.
 
@@ -314,19 +405,20 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     Notes
     -----
     Seeding is scikit-learn's greedy k-means++ (2 + ln k candidates per centre, the best
-    kept); it visits only the blocks of points, in KD-tree order, whose bounding balls a new
-    centre can bring closer. Each Lloyd iteration moves every centre to the mean of its cell and
-    reassigns points: drift bounds (an upper bound on the distance to the own centre, a lower
-    bound on the distance to any other, moved by each centre's drift and by the largest drift
-    among its neighbours) skip the points that cannot change cell; the rest search the 48
-    nearest centres of their own centre, and the few that this does not settle are queried
-    exactly in a KD-tree of the centres (``scipy.spatial.cKDTree``, all cores). Labels are
-    exactly the nearest centres (tested against brute force). Memory is O(n_samples + n_cells)
-    times n_features: no n_samples x n_cells matrix is ever formed. In data without
-    low-dimensional structure (e.g. a 7-D Gaussian cloud) the pruning saves little and the
-    cost approaches O(n_samples n_cells n_features) per pass, like scikit-learn's. Distances
-    are Euclidean in the units of ``X``: standardise features with different units first.
-    Labels are int64 in [0, n_cells).
+    kept); a KD-tree over the points keeps, per node, a bounding box and the sum and maximum of
+    the squared distances to the nearest seed, so D^2 sampling walks down the sums and a
+    candidate visits only the nodes it can bring closer. Each Lloyd iteration moves every
+    centre to the mean of its cell and reassigns points: drift bounds (an upper bound on the
+    distance to the own centre, a lower bound on the distance to any other, moved by each
+    centre's drift and by the largest drift among its neighbours) skip the points that cannot
+    change cell; the rest search the 48 nearest centres of their own centre and the 16 centres
+    that moved most, and the few that this does not settle search a KD-tree of the centres.
+    Labels are exactly the nearest centres (tested against brute force). Memory is
+    O(n_samples + n_cells) times n_features: no n_samples x n_cells matrix is ever formed. In
+    data without low-dimensional structure (e.g. a 7-D Gaussian cloud) the pruning saves
+    little and the cost approaches O(n_samples n_cells n_features) per pass, like
+    scikit-learn's. Distances are Euclidean in the units of ``X``: standardise features with
+    different units first. Labels are int64 in [0, n_cells).
 
     References
     ----------
@@ -355,6 +447,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         max_iter=300,
         tol=1e-4,
         categorical=None,
+        n_jobs=1,
         rng=None,
     ):
         self.n_cells = n_cells
@@ -362,6 +455,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         self.max_iter = max_iter
         self.tol = tol
         self.categorical = categorical
+        self.n_jobs = n_jobs
         self.rng = rng
 
     def _seed(self, X, n_cells, gen):
@@ -389,6 +483,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         n_cells = check_int(self.n_cells, "n_cells", low=1, owner=_OWNER)
         max_iter = check_int(self.max_iter, "max_iter", low=1, owner=_OWNER)
         tol = check_float(self.tol, "tol", low=0.0, owner=_OWNER)
+        n_threads = _resolve_n_jobs(self.n_jobs)
         if n_cells > X.shape[0]:
             raise ValueError(
                 f"The 'n_cells' parameter of {_OWNER} must not exceed the number of samples "
@@ -406,9 +501,10 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         self._categorical_mask = mask
         if not mask.any():
             centers, assignment = self._seed(X, n_cells, gen)
-            centers, labels, inertia, n_iter, path = _lloyd(
-                X, centers, max_iter, tol_abs, assignment
-            )
+            with _RowChunks(n_threads) as chunks:
+                centers, labels, inertia, n_iter, path = _lloyd(
+                    X, centers, max_iter, tol_abs, assignment, chunks
+                )
             self.cluster_centers_ = centers
             self.labels_ = labels
             self.inertia_ = inertia
@@ -418,9 +514,10 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
             self._group_offsets = np.array([0, n_cells], dtype=np.int64)
             self._trees = [cKDTree(centers)]
             return self
-        return self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen)
+        with _RowChunks(n_threads) as chunks:
+            return self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen, chunks)
 
-    def _fit_categorical(self, X, n_cells, max_iter, tol_abs, mask, gen):
+    def _fit_categorical(self, X, n_cells, max_iter, tol_abs, mask, gen, chunks):
         cont = ~mask
         keys, inverse, sizes = np.unique(
             X[:, mask], axis=0, return_inverse=True, return_counts=True
@@ -455,7 +552,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
                 lab, inert, n_it, p = np.zeros(r.size, dtype=np.int64), 0.0, 0, np.zeros(1)
             else:
                 seed, assignment = self._seed(part, int(alloc[g]), gen)
-                c, lab, inert, n_it, p = _lloyd(part, seed, max_iter, tol_abs, assignment)
+                c, lab, inert, n_it, p = _lloyd(part, seed, max_iter, tol_abs, assignment, chunks)
             sl = slice(offsets[g], offsets[g + 1])
             block = centers[sl]
             block[:, mask] = keys[g]

@@ -8,7 +8,7 @@ from scipy.spatial import cKDTree
 from sklearn.base import clone
 from sklearn.cluster import KMeans
 
-from infocontrol import GridDiscretizer, VoronoiDiscretizer
+from infocontrol import GridDiscretizer, VoronoiDiscretizer, discretize
 from infocontrol._kernels import voronoi as kern
 from infocontrol.discretize import _tree_nodes
 from infocontrol.exceptions import NotFittedError
@@ -107,6 +107,34 @@ def test_same_rng_same_cells_and_clone_round_trips():
     assert not hasattr(clone(a), "cluster_centers_")
     c = VoronoiDiscretizer(20, rng=8).fit(X)
     assert not np.array_equal(a.cluster_centers_, c.cluster_centers_)
+
+
+def test_threads_change_nothing_but_the_time(monkeypatch):
+    # Small chunks, so that every per-point step (filter and assignment) is split.
+    monkeypatch.setattr(discretize, "_MIN_ROWS_PER_THREAD", 64)
+    rng = np.random.default_rng(11)
+    X = clustered(12_000, 4, 60, rng, spread=0.6)
+    one = VoronoiDiscretizer(300, n_jobs=1, rng=3).fit(X)
+    two = VoronoiDiscretizer(300, n_jobs=2, rng=3).fit(X)
+    every = VoronoiDiscretizer(300, n_jobs=-1, rng=3).fit(X)
+    for other in (two, every):
+        np.testing.assert_array_equal(one.cluster_centers_, other.cluster_centers_)
+        np.testing.assert_array_equal(one.labels_, other.labels_)
+        np.testing.assert_array_equal(one.inertia_path_, other.inertia_path_)
+    assert one.n_iter_ > 2
+    nearest, _ = naive_nearest(X[:2000], two.cluster_centers_)
+    np.testing.assert_array_equal(two.labels_[:2000], nearest)
+    # Categorical groups share the threads.
+    Xc = np.column_stack([X, rng.integers(2, size=X.shape[0])])
+    a = VoronoiDiscretizer(200, categorical=[4], n_jobs=1, rng=0).fit(Xc)
+    b = VoronoiDiscretizer(200, categorical=[4], n_jobs=2, rng=0).fit(Xc)
+    np.testing.assert_array_equal(a.labels_, b.labels_)
+
+
+@pytest.mark.parametrize("n_jobs", [0, -2, 1.5, True, "all"])
+def test_bad_n_jobs_is_named(n_jobs):
+    with pytest.raises(ValueError, match="'n_jobs' parameter of VoronoiDiscretizer.*-1"):
+        VoronoiDiscretizer(2, n_jobs=n_jobs).fit(np.eye(3))
 
 
 def test_array_init_is_used():

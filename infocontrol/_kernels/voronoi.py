@@ -191,7 +191,7 @@ def kmeanspp_seed(X, n_centers, first, uniforms, n_start, n_stop, n_right, max_d
 
 @njit(**JIT)
 def filter_candidates(
-    X, centers, labels, upper, lower, drift, local_drift, list_radius, half_separation
+    X, centers, labels, upper, lower, drift, local_drift, list_radius, half_separation, start, stop
 ):
     """Move the bounds by the centre drifts, then return the points that may change cell.
 
@@ -202,15 +202,16 @@ def filter_candidates(
     among the old neighbour list of c can have come closer by at most ``local_drift[c]`` (the
     largest drift in that list), and one outside the list was at least
     ``list_radius[c] - upper`` away and moved by at most the largest drift overall. A point
-    with upper <= max(lower, half_separation[c]) keeps its label. Returns sorted indices.
+    with upper <= max(lower, half_separation[c]) keeps its label. Only rows [start, stop) are
+    visited; returns their sorted indices.
     """
-    n, d = X.shape
+    d = X.shape[1]
     d_top = 0.0
     for c in range(drift.size):
         d_top = max(d_top, drift[c])
-    flagged = np.empty(n, dtype=np.int64)
+    flagged = np.empty(stop - start, dtype=np.int64)
     n_flagged = 0
-    for i in range(n):
+    for i in range(start, stop):
         c = labels[i]
         outside = list_radius[c] - upper[i] - d_top
         upper[i] += drift[c]
