@@ -71,7 +71,10 @@ def _factory_digest(make_env) -> str:
 
 def _discretizer_config(discretizer) -> str:
     params = discretizer.get_params(deep=False)
+    # Neither changes which cells are fitted: the seed comes from the run, threads change
+    # only the time. Leaving them out keeps stored runs valid when either changes.
     params.pop("rng", None)
+    params.pop("n_jobs", None)
     return f"{type(discretizer).__module__}.{type(discretizer).__qualname__}" + json.dumps(
         {k: repr(v) for k, v in sorted(params.items())}
     )

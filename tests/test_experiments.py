@@ -179,6 +179,10 @@ def test_store_makes_a_rerun_skip_finished_runs(tmp_path):
     second = ic.measure_control(factory, **kw)
     assert len(calls) == 3
     xr.testing.assert_identical(first, second)
+    # Threads change only the time, so runs stored with one thread are reused with two.
+    threaded = ic.VoronoiDiscretizer(N_STATES, n_jobs=2)
+    xr.testing.assert_identical(first, ic.measure_control(factory, **kw, discretizer=threaded))
+    assert len(calls) == 3
     ic.measure_control(factory, **dict(kw, n_transitions=900))
     assert len(calls) == 6
 
