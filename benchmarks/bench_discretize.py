@@ -1,6 +1,6 @@
 """VoronoiDiscretizer against scikit-learn's KMeans: inertia ratio and speed-up, same run.
 
-Usage: PYTHONPATH=. python benchmarks/bench_discretize.py [--quick] [--gaussian] [--sklearn-large]
+Usage: PYTHONPATH=. python benchmarks/bench_discretize.py [--quick] [--gaussian]
 
 Data: observation-like point clouds (a 5-dimensional latent configuration mapped smoothly into
 n_features distances, like the perception of the mediated-interaction domain), plus a Gaussian
@@ -28,7 +28,7 @@ def observation_like(n, d, rng, latent=5):
     return np.tanh(z @ w) + 0.01 * rng.normal(size=(n, d))
 
 
-def run(name, X, k, with_sklearn, seeds=(0,), sklearn_iterations=None):
+def run(name, X, k, seeds=(0,)):
     """Time both on the same data for each seed; print total times and the mean inertia ratio."""
     t_ours = t_sk = 0.0
     ratios, its, sk_its = [], [], []
@@ -37,28 +37,16 @@ def run(name, X, k, with_sklearn, seeds=(0,), sklearn_iterations=None):
         ours = VoronoiDiscretizer(k, max_iter=1000, n_jobs=-1, rng=seed).fit(X)
         t_ours += time.perf_counter() - t
         its.append(ours.n_iter_)
-        if sklearn_iterations:
-            # Seeding plus a few iterations is less work than running to convergence, so the
-            # ratio bounds the speed-up from below (no inertia comparison: not converged).
-            t = time.perf_counter()
-            km = KMeans(k, n_init=1, max_iter=sklearn_iterations, random_state=seed).fit(X)
-            t_sk += time.perf_counter() - t
-        elif with_sklearn:
-            t = time.perf_counter()
-            km = KMeans(k, n_init=1, max_iter=1000, random_state=seed).fit(X)
-            t_sk += time.perf_counter() - t
-            ratios.append(ours.inertia_ / km.inertia_)
-        if with_sklearn or sklearn_iterations:
-            sk_its.append(km.n_iter_)
+        t = time.perf_counter()
+        km = KMeans(k, n_init=1, max_iter=1000, random_state=seed).fit(X)
+        t_sk += time.perf_counter() - t
+        ratios.append(ours.inertia_ / km.inertia_)
+        sk_its.append(km.n_iter_)
     line = f"{name:18s} n={X.shape[0]:>7d} d={X.shape[1]:>2d} k={k:>6d} seeds={len(seeds)}"
     line += f"  ours {t_ours:7.2f} s (iterations {its})"
-    if sklearn_iterations:
-        line += f"\n{'':18s} sklearn seeding + {sk_its} iterations {t_sk:7.2f} s (not converged)"
-        line += f"\n{'':18s} speed-up >= x{t_sk / t_ours:.1f} (lower bound)"
-    elif with_sklearn:
-        line += f"\n{'':18s} sklearn {t_sk:7.2f} s (iterations {sk_its})"
-        line += f"\n{'':18s} speed-up x{t_sk / t_ours:.1f}   inertia ratio ours/sklearn "
-        line += " ".join(f"{r:.4f}" for r in ratios) + f"  mean {np.mean(ratios):.4f}"
+    line += f"\n{'':18s} sklearn {t_sk:7.2f} s (iterations {sk_its})"
+    line += f"\n{'':18s} speed-up x{t_sk / t_ours:.1f}   inertia ratio ours/sklearn "
+    line += " ".join(f"{r:.4f}" for r in ratios) + f"  mean {np.mean(ratios):.4f}"
     print(line, flush=True)
 
 
@@ -97,37 +85,27 @@ def split(X, k, seed=0):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="first problem only")
     parser.add_argument(
-        "--sklearn-large",
-        action="store_true",
-        help="run sklearn to convergence on 2e5 x 11, 1e4 cells (many minutes); by default it "
-        "is timed for its seeding and 3 iterations only, which bounds the speed-up from below",
+        "--quick", action="store_true", help="first problem only (the second takes ~3 minutes)"
     )
     parser.add_argument(
         "--gaussian",
         action="store_true",
         help="also a 7-D Gaussian cloud: no low-dimensional structure, the worst case for the "
-        "pruning (ours is then only ~1.5x faster)",
+        "pruning (ours is then only ~1.7x faster)",
     )
     args = parser.parse_args()
     rng = np.random.default_rng(12345)
     # Warm the numba cache so that compilation is not timed.
     VoronoiDiscretizer(4, rng=0).fit(rng.normal(size=(100, 3)))
     first = observation_like(50_000, 7, rng)
-    run("observation-like", first, 2000, True, seeds=(0, 1, 2))
+    run("observation-like", first, 2000, seeds=(0, 1, 2))
     split(first, 2000)
     if args.quick:
         return
+    run("observation-like", observation_like(200_000, 11, rng), 10_000)
     if args.gaussian:
-        run("gaussian", rng.normal(size=(50_000, 7)), 2000, True)
-    run(
-        "observation-like",
-        observation_like(200_000, 11, rng),
-        10_000,
-        args.sklearn_large,
-        sklearn_iterations=None if args.sklearn_large else 3,
-    )
+        run("gaussian", rng.normal(size=(50_000, 7)), 2000)
 
 
 if __name__ == "__main__":
