@@ -314,12 +314,15 @@ def _lloyd(
                         fast = np.sort(by_moved[n_centers - _N_FAST :])
                         radius_slow = list_radius - moved - slow_most
             half_separation = 0.5 * np.minimum(neighbour_dist[:, 0], radius)
-            per_point = (X, centers, labels, upper, lower)
             candidates = np.concatenate(
                 chunks.map(
                     _kern.filter_candidates,
                     X.shape[0],
-                    *per_point,
+                    X,
+                    centers,
+                    labels,
+                    upper,
+                    lower,
                     drift,
                     local_drift,
                     old_radius,
