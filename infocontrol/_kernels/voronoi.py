@@ -30,16 +30,22 @@ def node_boxes(X, n_start, n_stop):
 
 
 @njit(**JIT)
-def _may_improve(X, p, box, b, max_dist):
-    """Can point p be closer than sqrt(max_dist) to any row in the box of node b?"""
+def _box_distance2(X, i, box, b):
+    """Squared distance from row i to the box of node b (0 inside)."""
     d = X.shape[1]
     acc = 0.0
     for t in range(d):
-        v = X[p, t]
-        # Branch-free distance to the interval [lo, hi]: the pruning test runs in a tight loop.
+        v = X[i, t]
+        # Branch-free distance to the interval [lo, hi]: the pruning tests run in tight loops.
         gap = max(max(box[b, t] - v, v - box[b, d + t]), 0.0)
         acc += gap * gap
-    return acc < max_dist
+    return acc
+
+
+@njit(**JIT)
+def _may_improve(X, p, box, b, max_dist):
+    """Can row p be closer than sqrt(max_dist) to any row in the box of node b?"""
+    return _box_distance2(X, p, box, b) < max_dist
 
 
 @njit(**JIT)
@@ -259,18 +265,6 @@ def squared_distance_to_assigned(X, centers, labels):
             acc += diff * diff
         out[i] = acc
     return out
-
-
-@njit(**JIT)
-def _box_distance2(X, i, box, b):
-    """Squared distance from row i to the box of node b (0 inside)."""
-    d = X.shape[1]
-    acc = 0.0
-    for t in range(d):
-        v = X[i, t]
-        gap = max(max(box[b, t] - v, v - box[b, d + t]), 0.0)
-        acc += gap * gap
-    return acc
 
 
 @njit(**JIT)
