@@ -79,6 +79,50 @@ def test_many_iterations_match_brute_force_on_larger_problem():
     assert disc.n_iter_ > 3
 
 
+def test_assignment_kernel_finds_the_nearest_centre_through_every_path():
+    # Short neighbour lists, loose bounds and random starting labels: most points are settled
+    # by the scan of the fast centres or by the search of the centre tree, not by the lists.
+    rng = np.random.default_rng(8)
+    centres = np.ascontiguousarray(rng.normal(size=(200, 3)))
+    X = np.ascontiguousarray(rng.normal(size=(2000, 3)))
+    between = np.sqrt(((centres[:, None] - centres[None]) ** 2).sum(axis=2))
+    np.fill_diagonal(between, np.inf)
+    by_distance = np.argsort(between, axis=1)
+    neighbours = np.ascontiguousarray(by_distance[:, :3])
+    neighbour_dist = np.take_along_axis(between, neighbours, axis=1)
+    outside = np.take_along_axis(between, by_distance[:, 3:4], axis=1).ravel()
+    fast = np.sort(rng.choice(200, size=5, replace=False))
+    lists = (neighbours, neighbour_dist, 0.5 * outside, fast, outside)
+    tree = cKDTree(centres, leafsize=4)
+    start, stop, right, _ = _tree_nodes(tree)
+    box = kern.node_boxes(np.ascontiguousarray(centres[tree.indices]), start, stop)
+    # A third of the points start in their own cell, a third next door, a third anywhere.
+    ranked = np.argsort(((X[:, None] - centres[None]) ** 2).sum(axis=2), axis=1)
+    labels = np.where(np.arange(2000) % 3 == 0, ranked[:, 0], ranked[:, 1])
+    labels[np.arange(2000) % 3 == 2] = rng.integers(200, size=666)
+    start_labels = labels.copy()
+    upper = np.sqrt(((X - centres[labels]) ** 2).sum(axis=1))
+    lower = np.zeros(2000)
+    n_changed = kern.assign_with_neighbours(
+        X,
+        centres,
+        np.arange(2000),
+        labels,
+        upper,
+        lower,
+        lists,
+        (box, start, stop, right, tree.indices),
+    )
+    nearest, d2 = naive_nearest(X, centres)
+    np.testing.assert_array_equal(labels, nearest)
+    np.testing.assert_allclose(upper, np.sqrt(d2), rtol=1e-12)
+    assert n_changed == np.count_nonzero(labels != start_labels)
+    all_d = np.sqrt(((X[:, None] - centres[None]) ** 2).sum(axis=2))
+    all_d[np.arange(2000), nearest] = np.inf
+    assert np.all(lower <= all_d.min(axis=1) * (1 + 1e-12))
+    assert np.all(lower >= upper * (1 - 1e-12))  # never looser than the distance it guards
+
+
 def test_inertia_close_to_scikit_learn_kmeans():
     rng = np.random.default_rng(0)
     X = np.tanh(rng.uniform(-1, 1, size=(4000, 4)) @ rng.normal(size=(4, 6)))
