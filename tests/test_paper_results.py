@@ -19,6 +19,7 @@ sys.path.insert(0, str(ROOT / "examples"))
 
 import make_paper  # noqa: E402
 import reproduce_table1 as rt  # noqa: E402
+import verify_units  # noqa: E402
 
 PAPER_SCALE = PAPER / "results" / "paper"
 
@@ -65,3 +66,10 @@ def test_readme_shows_the_generated_table(scale):
 def test_committed_files_carry_the_full_frame_names(name):
     frames = xr.load_dataset(PAPER_SCALE / name).frame.values
     assert list(frames) == list(rt.make_config("paper").frames)
+
+
+def test_current_code_recomputes_a_committed_unit_exactly(capsys):
+    # A change to the code that alters results must bump RESULTS_VERSION (and rerun the grid);
+    # this catches one that did not, on the first paper-scale MI unit (about 7 s).
+    assert verify_units.main(["--count", "1"]) == 0
+    assert "1 of 1 units identical" in capsys.readouterr().out

@@ -1,0 +1,66 @@
+"""Recompute stored units of a Table 1 run with the current code and compare them, value by value.
+
+    python paper/verify_units.py [--scale paper] [--kind mi] [--first 0] [--count N]
+
+Each selected unit is run again from its configuration alone (``run_unit`` of
+``examples/reproduce_table1.py``, in this process) and compared with the unit stored under
+``paper/results/<scale>/units`` (committed for the paper scale); every variable but the timings
+must be identical. Use it after
+changing a kernel that should not change results (a faster algorithm, threads), or on a new
+machine. MI units take seconds each at the paper scale, learning units minutes. Exits 1 if any
+unit differs or is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+PAPER = Path(__file__).resolve().parent
+sys.path.insert(0, str(PAPER.parent))
+sys.path.insert(0, str(PAPER.parent / "examples"))
+
+import reproduce_table1 as rt1  # noqa: E402
+
+from infocontrol.results import UnitStore  # noqa: E402
+
+
+def differing(new, old) -> list[str]:
+    """Variables (timings aside) whose values differ between two unit datasets."""
+    names = [v for v in old.data_vars if "second" not in v and "time" not in v]
+    return [v for v in names if v not in new or not new[v].equals(old[v])]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scale", default="paper", help="results/<scale> to check (paper)")
+    parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
+    parser.add_argument("--first", type=int, default=0, help="index of the first unit")
+    parser.add_argument("--count", type=int, default=None, help="units to check (all)")
+    args = parser.parse_args(argv)
+    store = UnitStore(PAPER / "results" / args.scale / "units")
+    units = rt1.build_units(rt1.make_config(args.scale))
+    if args.kind != "all":
+        units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]
+    stop = None if args.count is None else args.first + args.count
+    units = units[args.first : stop]
+    bad = 0
+    for unit in units:
+        name = " ".join(str(unit.get(k)) for k in ("kind", "frame", "scenario", "run") if k in unit)
+        if unit not in store:
+            print(f"{name}: not stored", flush=True)
+            bad += 1
+            continue
+        t = time.perf_counter()
+        diff = differing(rt1.run_unit(unit), store.load(unit))
+        bad += bool(diff)
+        verdict = f"differs in {', '.join(diff)}" if diff else "identical"
+        print(f"{name}: {verdict} ({time.perf_counter() - t:.1f} s)", flush=True)
+    print(f"{len(units) - bad} of {len(units)} units identical to the stored ones")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
