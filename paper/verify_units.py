@@ -40,7 +40,11 @@ def main(argv=None) -> int:
     parser.add_argument("--first", type=int, default=0, help="index of the first unit")
     parser.add_argument("--count", type=int, default=None, help="units to check (all)")
     args = parser.parse_args(argv)
-    store = UnitStore(PAPER / "results" / args.scale / "units")
+    directory = PAPER / "results" / args.scale / "units"
+    if not directory.is_dir():  # UnitStore would create it, and make_paper.py then sees a grid
+        print(f"{directory.relative_to(PAPER.parent)}: no stored units to verify")
+        return 1
+    store = UnitStore(directory)
     units = rt1.build_units(rt1.make_config(args.scale))
     if args.kind != "all":
         units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]

@@ -69,6 +69,7 @@ def _improvement(X, p, dist, start, stop, apply, nearest, j):
 
 @njit(**JIT)
 def _leaf_sum_max(dist, start, stop):
+    """Sum and maximum of dist[start:stop], in row order."""
     s, m = 0.0, 0.0
     for i in range(start, stop):
         s += dist[i]
