@@ -269,6 +269,16 @@ def squared_distance_to_assigned(X, centers, labels):
 
 
 @njit(**JIT)
+def _distance2(X, i, centers, c):
+    """Squared distance from row i to centre c."""
+    acc = 0.0
+    for t in range(X.shape[1]):
+        diff = X[i, t] - centers[c, t]
+        acc += diff * diff
+    return acc
+
+
+@njit(**JIT)
 def _tree_search(X, i, centers, tree, stack, bound, best, best_d, second):
     """Exact nearest centre of row i and a lower bound on the distance to every other centre,
     pruning a KD-tree over the centres with the distances already known (``best`` at
@@ -280,7 +290,6 @@ def _tree_search(X, i, centers, tree, stack, bound, best, best_d, second):
     cannot hold a nearer centre are skipped, and the nearest of their boxes bounds the rest.
     """
     box, start, stop, right, order = tree
-    d = X.shape[1]
     stack[0] = 0
     bound[0] = _box_distance2(X, i, box, 0)
     top = 1
@@ -305,11 +314,7 @@ def _tree_search(X, i, centers, tree, stack, bound, best, best_d, second):
             cc = order[s]
             if cc == best:  # a centre measured twice is harmless, the best one is not
                 continue
-            acc = 0.0
-            for t in range(d):
-                diff = X[i, t] - centers[cc, t]
-                acc += diff * diff
-            dd = np.sqrt(acc)
+            dd = np.sqrt(_distance2(X, i, centers, cc))
             if dd < best_d:
                 second = best_d
                 best, best_d = cc, dd
@@ -334,7 +339,6 @@ def assign_with_neighbours(X, centers, points, labels, upper, lower, lists, tree
     changed.
     """
     neighbours, neighbour_dist, radius, fast, radius_slow = lists
-    d = X.shape[1]
     m = neighbours.shape[1]
     stack = np.empty(tree[0].shape[0], dtype=np.int64)
     bound = np.empty(tree[0].shape[0])
@@ -352,10 +356,7 @@ def assign_with_neighbours(X, centers, points, labels, upper, lower, lists, tree
                 cut = neighbour_dist[c, j] - u
                 break
             cc = neighbours[c, j]
-            acc = 0.0
-            for t in range(d):
-                diff = X[i, t] - centers[cc, t]
-                acc += diff * diff
+            acc = _distance2(X, i, centers, cc)
             if acc < best2:
                 second2 = best2
                 best, best2 = cc, acc
@@ -367,10 +368,7 @@ def assign_with_neighbours(X, centers, points, labels, upper, lower, lists, tree
             for cc in fast:
                 if cc == best:  # a listed centre measured twice is harmless, the best is not
                     continue
-                acc = 0.0
-                for t in range(d):
-                    diff = X[i, t] - centers[cc, t]
-                    acc += diff * diff
+                acc = _distance2(X, i, centers, cc)
                 if acc < best2:
                     second2 = best2
                     best, best2 = cc, acc
