@@ -27,9 +27,11 @@ from infocontrol.estimators import (  # noqa: E402
     entropy,
     mutual_information,
 )
+from infocontrol.knn import KNN_METRICS, knn_control_information  # noqa: E402
 
 __all__ += [
     "ENTROPY_ESTIMATORS",
+    "KNN_METRICS",
     "MI_CORRECTIONS",
     "STATE_WEIGHTS",
     "ControlInformation",
@@ -38,6 +40,7 @@ __all__ += [
     "control_information",
     "empowerment",
     "entropy",
+    "knn_control_information",
     "mutual_information",
 ]
 

@@ -67,6 +67,16 @@ def check_float(
     return value
 
 
+def check_bool(value, name: str, *, owner: str | None = None) -> bool:
+    """Return ``value`` if it is a bool (numpy's included) or raise TypeError naming ``name``."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(
+            f"The '{name}' parameter{_owner(owner)} must be a bool. Got {value!r} of type "
+            f"{type(value).__name__} instead."
+        )
+    return bool(value)
+
+
 def check_option(value, name: str, options, *, owner: str | None = None):
     """Return ``value`` if it is one of ``options``; otherwise list the valid ones."""
     if not isinstance(value, str) or value not in options:

@@ -76,7 +76,7 @@ def _assign_chunk(X, centers, candidates, labels, upper, lower, lists, tree, sta
     )
 
 
-def _resolve_n_jobs(n_jobs) -> int:
+def _resolve_n_jobs(n_jobs, owner: str = _OWNER) -> int:
     """Threads for ``n_jobs``: a positive int, or -1 for every core this process may use."""
     if (
         not isinstance(n_jobs, numbers.Integral)
@@ -84,7 +84,7 @@ def _resolve_n_jobs(n_jobs) -> int:
         or not (n_jobs == -1 or n_jobs >= 1)
     ):
         raise ValueError(
-            f"The 'n_jobs' parameter of {_OWNER} must be a positive int or -1 (every core). "
+            f"The 'n_jobs' parameter of {owner} must be a positive int or -1 (every core). "
             f"Got {n_jobs!r} instead."
         )
     if n_jobs == -1:
@@ -99,27 +99,29 @@ def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
         )
 
 
-def _categorical_mask(categorical, n_features: int) -> np.ndarray:
+def _categorical_mask(categorical, n_features: int, owner: str = _OWNER) -> np.ndarray:
     mask = np.zeros(n_features, dtype=bool)
     if categorical is None:
         return mask
     values = np.asarray(categorical)
+    if values.size == 0:
+        return mask
     if values.dtype == bool:
         if values.shape != (n_features,):
             raise ValueError(
-                f"The 'categorical' parameter of {_OWNER} must be a boolean mask of length "
+                f"The 'categorical' parameter of {owner} must be a boolean mask of length "
                 f"n_features={n_features} or a list of column indices. Got a mask of shape "
                 f"{values.shape} instead."
             )
         return values.copy()
     if values.ndim != 1 or not np.issubdtype(values.dtype, np.integer):
         raise TypeError(
-            f"The 'categorical' parameter of {_OWNER} must be None, a list of column indices or "
+            f"The 'categorical' parameter of {owner} must be None, a list of column indices or "
             f"a boolean mask. Got {categorical!r} instead."
         )
     if values.size and (values.min() < -n_features or values.max() >= n_features):
         raise ValueError(
-            f"The 'categorical' parameter of {_OWNER} holds column indices outside "
+            f"The 'categorical' parameter of {owner} holds column indices outside "
             f"[0, {n_features}). Got {values.tolist()} instead."
         )
     mask[values] = True

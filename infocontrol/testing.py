@@ -13,7 +13,7 @@ import numpy as np
 from infocontrol._random import as_generator
 from infocontrol._validation import check_int, check_option
 
-__all__ = ["FiniteMDPEnv"]
+__all__ = ["DisplacementSystem", "FiniteMDPEnv"]
 
 
 def _plogp_rows(p: np.ndarray) -> np.ndarray:
@@ -167,3 +167,88 @@ class FiniteMDPEnv(gym.Env):
         if state_weights == "uniform":
             return float(m.mean())
         return float(self.stationary_distribution(policy) @ m)
+
+
+class DisplacementSystem:
+    """A continuous controlled system with known control information: s' = s + b(s) D[c, a] + noise.
+
+    The state is x, uniform in [-1, 1]^d, and optionally a category c (observed as a one-hot
+    block after the d continuous columns). Action a moves x by ``b(x) * displacements[c, a]``
+    and sets the category to ``next_category[c, a]``; isotropic Gaussian noise of standard
+    deviation ``noise`` is added to x. States, categories and actions are drawn independently
+    and uniformly, so M = I(A; S' | S) = ln K - E[H(A | s, s')], with the posterior over
+    actions a ratio of Gaussian densities: :meth:`exact_control_information` computes it by
+    Monte Carlo, averaging the exact posterior entropy (no sampled action in the average).
+
+    Parameters
+    ----------
+    displacements : array_like of shape (n_actions, d) or (n_categories, n_actions, d)
+        Displacement of each action (per category).
+    noise : float
+        Standard deviation of the Gaussian noise on each continuous column.
+    next_category : array_like of int, shape (n_categories, n_actions), optional
+        The category after each action; default: unchanged.
+    scale : callable, optional
+        b(x): array (n, d) -> array (n,), a state-dependent factor of the displacements
+        (default 1).
+    """
+
+    def __init__(self, displacements, noise, *, next_category=None, scale=None):
+        D = np.asarray(displacements, dtype=np.float64)
+        self.displacements = D[None] if D.ndim == 2 else D
+        self.n_categories, self.n_actions, self.dim = self.displacements.shape
+        self.noise = float(noise)
+        if next_category is None:
+            next_category = np.repeat(np.arange(self.n_categories)[:, None], self.n_actions, 1)
+        self.next_category = np.asarray(next_category, dtype=np.int64)
+        self.scale = scale
+
+    @property
+    def categorical(self) -> list[int]:
+        """Observation columns of the one-hot category (empty without categories)."""
+        if self.n_categories == 1:
+            return []
+        return list(range(self.dim, self.dim + self.n_categories))
+
+    def _draw(self, n, gen):
+        x = gen.uniform(-1.0, 1.0, size=(n, self.dim))
+        c = gen.integers(0, self.n_categories, size=n)
+        a = gen.integers(0, self.n_actions, size=n)
+        b = np.ones(n) if self.scale is None else np.asarray(self.scale(x), dtype=np.float64)
+        delta = b[:, None] * self.displacements[c, a] + self.noise * gen.standard_normal(x.shape)
+        return x, c, a, b, delta
+
+    def sample(self, n, *, rng=None):
+        """(observations, actions, next_observations) of ``n`` independent transitions."""
+        gen = as_generator(rng)
+        x, c, a, _, delta = self._draw(int(n), gen)
+        if self.n_categories == 1:
+            return x, a, x + delta
+        eye = np.eye(self.n_categories)
+        obs = np.hstack([x, eye[c]])
+        nxt = np.hstack([x + delta, eye[self.next_category[c, a]]])
+        return obs, a, nxt
+
+    def exact_control_information(self, n_monte_carlo=10**7, *, rng=0, chunk=200_000):
+        """(M, standard error) in nats: Monte Carlo over (x, c, a, noise) of the exact
+        posterior entropy of the action."""
+        gen = as_generator(rng)
+        total = total_sq = 0.0
+        done = 0
+        while done < n_monte_carlo:
+            n = min(chunk, n_monte_carlo - done)
+            x, c, a, b, delta = self._draw(n, gen)
+            means = b[:, None, None] * self.displacements[c]  # (n, K, d)
+            logp = -((delta[:, None, :] - means) ** 2).sum(axis=2) / (2.0 * self.noise**2)
+            same = self.next_category[c] == self.next_category[c, a][:, None]
+            logp = np.where(same, logp, -np.inf)
+            logp -= logp.max(axis=1, keepdims=True)
+            p = np.exp(logp)
+            p /= p.sum(axis=1, keepdims=True)
+            h = _plogp_rows(p)
+            total += h.sum()
+            total_sq += (h**2).sum()
+            done += n
+        mean_h = total / done
+        se = float(np.sqrt(max(total_sq / done - mean_h**2, 0.0) / done))
+        return float(np.log(self.n_actions) - mean_h), se
