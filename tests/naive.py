@@ -280,3 +280,102 @@ def sample_mdp(neighbours, P, per_state, rng):
     cdf = np.cumsum(P[s, a], axis=1)
     j = np.minimum((rng.random(s.size)[:, None] > cdf).sum(axis=1), pool - 1)
     return s, a, neighbours[s, j]
+
+
+# --- k-nearest-neighbour control information ---------------------------------------------------
+
+
+def _radius_counts(points, queries, radii):
+    """Points strictly within each query's radius in the max norm (scikit-learn's KDTree, as
+    in ``mutual_info_classif``: the radius is lowered by one ulp, then counted with <=)."""
+    from sklearn.neighbors import KDTree
+
+    tree = KDTree(points, metric="chebyshev")
+    return tree.query_radius(queries, np.nextafter(radii, 0), count_only=True)
+
+
+def knn_control_information(obs, actions, next_obs, *, k=3, categorical=(), rng=0):
+    """The Frenzel-Pompe kNN estimate of I(A; S' - S | S), written with scikit-learn's
+    neighbour searches exactly as ``sklearn.feature_selection.mutual_info_classif`` does for
+    Ross's estimator (NearestNeighbors for the k-th neighbour of each label, KDTree counts),
+    group by group in Python. Same preprocessing and jitter draws as the kernel."""
+    from sklearn.neighbors import NearestNeighbors
+
+    obs = np.asarray(obs, dtype=np.float64)
+    next_obs = np.asarray(next_obs, dtype=np.float64)
+    actions = np.asarray(actions)
+    cat = np.zeros(obs.shape[1], dtype=bool)
+    cat[list(categorical)] = True
+    gen = np.random.default_rng(np.random.SeedSequence(rng).spawn(1)[0])
+
+    def scaled(block):
+        sd = block.std(axis=0)
+        sd = np.where(sd > 0, sd, 1.0)
+        return block / sd + 1e-10 * gen.standard_normal(block.shape)
+
+    xs = scaled(obs[:, ~cat])
+    z = np.hstack([xs, scaled(next_obs[:, ~cat] - obs[:, ~cat])])
+    state = [tuple(row) for row in obs[:, cat]]
+    joint = [(tuple(r1), tuple(r2)) for r1, r2 in zip(obs[:, cat], next_obs[:, cat], strict=True)]
+    n = len(actions)
+    radius, k_used = np.full(n, np.nan), np.zeros(n, dtype=int)
+    members = defaultdict(list)
+    for i in range(n):
+        members[(joint[i], actions[i])].append(i)
+    for idx in members.values():
+        if len(idx) < 2:
+            continue
+        kk = min(k, len(idx) - 1)
+        nn = NearestNeighbors(n_neighbors=kk, metric="chebyshev").fit(z[idx])
+        radius[idx] = nn.kneighbors()[0][:, -1]
+        k_used[idx] = kk
+    kept = k_used > 0
+    terms = []
+    for i in np.flatnonzero(kept):
+        same_joint = [j for j in range(n) if joint[j] == joint[i]]
+        same_state = [j for j in range(n) if state[j] == state[i]]
+        same_state_action = [j for j in same_state if actions[j] == actions[i]]
+        r = radius[i : i + 1]
+        m = _radius_counts(z[same_joint], z[i : i + 1], r)[0]
+        n_s = _radius_counts(xs[same_state], xs[i : i + 1], r)[0]
+        n_as = _radius_counts(xs[same_state_action], xs[i : i + 1], r)[0]
+        terms.append(
+            special.digamma(k_used[i])
+            - special.digamma(m)
+            - special.digamma(n_as)
+            + special.digamma(n_s)
+        )
+    return float(np.mean(terms))
+
+
+def ross_mutual_information(X, labels, *, k=3):
+    """Ross's (2014) I(label; X) for multivariate X, scikit-learn's ``_compute_mi_cd`` written
+    for a 2-D X: the peer the kNN benchmark runs (max norm, per-label NearestNeighbors, one
+    KDTree over all points)."""
+    from sklearn.neighbors import KDTree, NearestNeighbors
+
+    X = np.asarray(X, dtype=np.float64)
+    labels = np.asarray(labels)
+    n = len(labels)
+    radius = np.empty(n)
+    label_counts = np.empty(n)
+    k_all = np.empty(n)
+    for label in np.unique(labels):
+        mask = labels == label
+        count = int(mask.sum())
+        if count > 1:
+            kk = min(k, count - 1)
+            nn = NearestNeighbors(n_neighbors=kk, metric="chebyshev").fit(X[mask])
+            radius[mask] = np.nextafter(nn.kneighbors()[0][:, -1], 0)
+            k_all[mask] = kk
+        label_counts[mask] = count
+    mask = label_counts > 1
+    n = int(mask.sum())
+    tree = KDTree(X[mask], metric="chebyshev")
+    m_all = tree.query_radius(X[mask], radius[mask], count_only=True, return_distance=False)
+    return float(
+        special.digamma(n)
+        + np.mean(special.digamma(k_all[mask]))
+        - np.mean(special.digamma(label_counts[mask]))
+        - np.mean(special.digamma(np.asarray(m_all)))
+    )
