@@ -26,32 +26,12 @@ import time
 import numpy as np
 
 import infocontrol as ic
-from infocontrol.testing import DisplacementSystem
-
-
-def axis_moves(d, step):
-    """Rest plus +-step along each axis: 2 d + 1 actions."""
-    return np.vstack([np.zeros(d), step * np.eye(d), -step * np.eye(d)])
+from infocontrol.testing import DisplacementSystem, axis_moves
 
 
 def ring(n, radius):
     angles = 2 * np.pi * np.arange(n) / n
     return radius * np.c_[np.cos(angles), np.sin(angles)]
-
-
-def paper_like(noise=0.02):
-    """6 continuous columns + a 5-value one-hot pick, 17 actions: rest; +-step on one column
-    with a category-dependent step (0 on one column per category: does nothing); 4 switches
-    of the pick."""
-    n_cat, d = 5, 6
-    D = np.zeros((n_cat, 17, d))
-    nxt = np.repeat(np.arange(n_cat)[:, None], 17, axis=1)
-    for c in range(n_cat):
-        for j in range(d):
-            step = 0.0 if (c + j) % 5 == 0 else 0.05 + 0.05 * ((c + 2 * j) % 4)
-            D[c, 1 + 2 * j, j], D[c, 2 + 2 * j, j] = step, -step
-        nxt[c, 13:] = (c + 1 + np.arange(4)) % n_cat
-    return DisplacementSystem(D, noise, next_category=nxt)
 
 
 def state_dependent(x):
@@ -67,7 +47,7 @@ def error_systems():
         "4-D, 9 actions": DisplacementSystem(axis_moves(4, 0.1), 0.05),
         "6-D, 13 actions": DisplacementSystem(axis_moves(6, 0.1), 0.03),
         "2-D, 8 actions, B(s)": DisplacementSystem(ring(8, 0.1), 0.05, scale=state_dependent),
-        "paper-like 11-D, 17 actions": paper_like(),
+        "paper-like 11-D, 17 actions": DisplacementSystem.paper_like(),
     }
 
 

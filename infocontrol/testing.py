@@ -13,7 +13,7 @@ import numpy as np
 from infocontrol._random import as_generator
 from infocontrol._validation import check_int, check_option
 
-__all__ = ["DisplacementSystem", "FiniteMDPEnv"]
+__all__ = ["DisplacementSystem", "FiniteMDPEnv", "axis_moves"]
 
 
 def _plogp_rows(p: np.ndarray) -> np.ndarray:
@@ -169,6 +169,11 @@ class FiniteMDPEnv(gym.Env):
         return float(self.stationary_distribution(policy) @ m)
 
 
+def axis_moves(d, step):
+    """Displacements of 2 d + 1 actions in d dimensions: rest, then +-step along each axis."""
+    return np.vstack([np.zeros(d), step * np.eye(d), -step * np.eye(d)])
+
+
 class DisplacementSystem:
     """A continuous controlled system with known control information: s' = s + b(s) D[c, a] + noise.
 
@@ -202,6 +207,22 @@ class DisplacementSystem:
             next_category = np.repeat(np.arange(self.n_categories)[:, None], self.n_actions, 1)
         self.next_category = np.asarray(next_category, dtype=np.int64)
         self.scale = scale
+
+    @classmethod
+    def paper_like(cls, noise=0.02):
+        """Like the reference paper's observations: 6 continuous columns and a 5-value one-hot
+        pick; 17 actions: 0 rests, 1 + 2j and 2 + 2j move column j by +-step(c, j) (a step
+        that depends on the pick c, and is 0 on one column per pick, so that those actions do
+        nothing), 13-16 switch the pick to (c + 1..4) mod 5."""
+        n_cat, d = 5, 6
+        D = np.zeros((n_cat, 17, d))
+        nxt = np.repeat(np.arange(n_cat)[:, None], 17, axis=1)
+        for c in range(n_cat):
+            for j in range(d):
+                step = 0.0 if (c + j) % 5 == 0 else 0.05 + 0.05 * ((c + 2 * j) % 4)
+                D[c, 1 + 2 * j, j], D[c, 2 + 2 * j, j] = step, -step
+            nxt[c, 13:] = (c + 1 + np.arange(4)) % n_cat
+        return cls(D, noise, next_category=nxt)
 
     @property
     def categorical(self) -> list[int]:

@@ -9,25 +9,11 @@ from hypothesis import strategies as st
 
 import infocontrol as ic
 from infocontrol.exceptions import UndersampledWarning
-from infocontrol.testing import DisplacementSystem
+from infocontrol.testing import DisplacementSystem, axis_moves
 from tests import naive
 
 
-def axis_moves(d, step):
-    return np.vstack([np.zeros(d), step * np.eye(d), -step * np.eye(d)])
-
-
-def paper_like(noise=0.02):
-    """As examples/knn_regimes.py: 6 columns + 5-value one-hot, 17 actions."""
-    n_cat, d = 5, 6
-    D = np.zeros((n_cat, 17, d))
-    nxt = np.repeat(np.arange(n_cat)[:, None], 17, axis=1)
-    for c in range(n_cat):
-        for j in range(d):
-            step = 0.0 if (c + j) % 5 == 0 else 0.05 + 0.05 * ((c + 2 * j) % 4)
-            D[c, 1 + 2 * j, j], D[c, 2 + 2 * j, j] = step, -step
-        nxt[c, 13:] = (c + 1 + np.arange(4)) % n_cat
-    return DisplacementSystem(D, noise, next_category=nxt)
+paper_like = DisplacementSystem.paper_like
 
 
 def transitions(seed, n, d, n_actions, coupling=1.0):
