@@ -1,6 +1,6 @@
 """VoronoiDiscretizer against scikit-learn's KMeans: inertia ratio and speed-up, same run.
 
-Usage: PYTHONPATH=. python benchmarks/bench_discretize.py [--quick] [--gaussian]
+Usage: .venv/bin/python benchmarks/bench_discretize.py [--quick] [--gaussian]
 
 Data: observation-like point clouds (a 5-dimensional latent configuration mapped smoothly into
 n_features distances, like the perception of the mediated-interaction domain), plus a Gaussian

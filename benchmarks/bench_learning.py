@@ -9,12 +9,13 @@ the public ``agent.update``; "numpy" is a vectorised dense implementation of the
 
 Goal (issue 5): <= 10 us per step with 200 RBF centres in 11 dimensions and 17 actions.
 
-Run: python benchmarks/bench_learning.py   (~30 s; absolute times move with the machine's load,
-the ratios much less)
+Run: .venv/bin/python benchmarks/bench_learning.py   (~30 s; absolute times move with the
+machine's load, the ratios much less)
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import time
 
@@ -169,4 +170,5 @@ def main():
 
 
 if __name__ == "__main__":
+    argparse.ArgumentParser(description=__doc__.splitlines()[0]).parse_args()
     main()

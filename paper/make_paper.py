@@ -97,8 +97,8 @@ def regenerate(results: Path) -> str:
     summary = rt.summarize(cfg, mi, learn)
     rel_root = results.relative_to(ROOT)
     command = (
-        f"`python examples/reproduce_table1.py --scale {results.name} --out {rel_root}` "
-        f"(the results), then `python paper/make_paper.py` (this table)"
+        f"`.venv/bin/python examples/reproduce_table1.py --scale {results.name} --out {rel_root}` "
+        f"(the results), then `.venv/bin/python paper/make_paper.py` (this table)"
     )
     table = rt.table1_markdown(summary, command=command)
     core_hours = (float(mi["seconds"].sum()) + float(learn["seconds"].sum())) / 3600

@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     (PAPER / "results").mkdir(exist_ok=True)
     ds.to_netcdf(PAPER / "results" / "random_policy.nc")
 
-    lines = [f"Produced by `python paper/random_policy.py --episodes {args.episodes} "
+    lines = [f"Produced by `.venv/bin/python paper/random_policy.py --episodes {args.episodes} "
              f"--seed {args.seed}`: fraction of {args.episodes} episodes of uniformly random "
              "actions that reach the goal (and, for `mediated`, that ever bring the disc into "
              "the interaction range).", "",

@@ -1,0 +1,89 @@
+"""The READMEs say only what works: every Python snippet runs, every command's arguments parse.
+
+A newcomer copies from README.md and paper/README.md after ``make reproduce``. Each ```python
+block runs as written in a fresh interpreter (from an empty working directory, with only the
+installed package), and each ``.venv/bin/python SCRIPT ARGS`` command is run (in this
+process) with ``--help`` appended: argparse reads the arguments in order, so the command exits 2
+on any argument it does not accept before it reaches ``--help``, and 0 without doing any work.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import runpy
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", ROOT / "paper" / "README.md"]
+COMMAND = re.compile(r"\.venv/bin/python (?!-)[^`\n#]+")
+
+
+def _blocks(text: str, language: str) -> list[str]:
+    return re.findall(rf"^```{language}\n(.*?)^```", text, flags=re.M | re.S)
+
+
+def _snippets() -> list:
+    out = []
+    for doc in DOCS:
+        for i, code in enumerate(_blocks(doc.read_text(), "python")):
+            out.append(pytest.param(code, id=f"{doc.relative_to(ROOT)}-python-{i}"))
+    return out
+
+
+def _commands() -> list:
+    seen, out = set(), []
+    for doc in DOCS:
+        for match in COMMAND.finditer(doc.read_text()):
+            command = match.group(0).strip()
+            if command not in seen:
+                seen.add(command)
+                out.append(pytest.param(command, id=command.removeprefix(".venv/bin/python ")))
+    return out
+
+
+def _environment() -> dict:
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    env.pop("PYTHONSTARTUP", None)
+    return env
+
+
+def test_the_readmes_have_snippets_and_commands():
+    # The extraction itself must find what the READMEs show, or the tests below check nothing.
+    assert len(_snippets()) >= 5
+    assert len(_commands()) >= 10
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("code", _snippets())
+def test_snippet_runs_as_written(code, tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=tmp_path,
+        env=_environment(),
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
+@pytest.mark.parametrize("command", _commands())
+def test_command_arguments_parse(command, monkeypatch, capsys):
+    words = shlex.split(command)
+    script = ROOT / words[1]
+    assert script.is_file(), f"{words[1]} does not exist"
+    # In this process (the scripts' imports are already loaded): argparse exits before any work.
+    monkeypatch.setattr(sys, "argv", [str(script), *words[2:], "--help"])
+    monkeypatch.setattr(sys, "path", [str(script.parent), *sys.path])
+    monkeypatch.chdir(ROOT)
+    with pytest.raises(SystemExit) as exit_:
+        runpy.run_path(str(script), run_name="__main__")
+    out = capsys.readouterr()
+    assert exit_.value.code in (0, None), out.err[-2000:]
+    assert "usage:" in out.out
