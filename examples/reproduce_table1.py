@@ -112,7 +112,9 @@ class Config:
     )
     """M estimates, 'estimator[+correction]'; the first one is the paper's and ranks Table 1.
     Grassberger (+ extrapolation) is the README's advice at ~20 samples per state; the shuffle
-    correction tests for any control at all and overcorrects when there is some."""
+    correction tests for any control at all and overcorrects when there is some. 'knn' adds
+    ic.knn_control_information (k=3, no cells) for new runs: it is not in the defaults, whose
+    unit keys the committed results are stored under."""
 
     # --- learning (the paper's Sect. 4, second part) ---
     learn_runs: int = 3
@@ -234,6 +236,8 @@ def make_config(scale: str = "quick", **overrides) -> Config:
                 f"Got {cfg.step_size!r} instead."
             ) from None
     for name in cfg.estimates:
+        if name == "knn":
+            continue
         est, corr = _parse_estimate(name)
         if est not in ic.ENTROPY_ESTIMATORS or (corr and corr not in ic.MI_CORRECTIONS):
             raise ValueError(
@@ -307,14 +311,25 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
     # One stream per estimate, the same for every walk (common random numbers with a shared
     # tessellation too). Estimate k takes child k of the k-th batch of spawns, which is how the
     # streams were first drawn; kept so that stored units stay valid.
-    n_est = len(cfg["estimates"])
+    # 'knn' has a stream of its own, so that adding it leaves the cell estimates' streams alone.
+    cell_estimates = [e for e in cfg["estimates"] if e != "knn"]
+    n_est = len(cell_estimates)
     est_rngs = [est_seed.spawn(n_est)[k] for k in range(n_est)]
     results = []
     for w in walks:
         disc = shared if shared is not None else fit(w["obs"])
         s, s_next = disc.transform(w["obs"]), disc.transform(w["nxt"])
         row = {"empty_cell_fraction": float(1.0 - np.unique(s).size / n_cells)}
-        for k, name in enumerate(cfg["estimates"]):
+        if "knn" in cfg["estimates"]:
+            row["knn"] = ic.knn_control_information(
+                w["obs"],
+                w["act"],
+                w["nxt"],
+                k=3,
+                categorical=list(PICK_COLUMNS),
+                rng=unit_seed(cfg["seed"], MI, run, 2),
+            ).expected
+        for k, name in enumerate(cell_estimates):
             est, corr = _parse_estimate(name)
             ci = ic.control_information(
                 s,
