@@ -46,7 +46,12 @@ __all__ += [
 
 # --- discretisation, sampling, experiments, ranking (discretize.py, sampling.py, ...) ----------
 from infocontrol.discretize import GridDiscretizer, VoronoiDiscretizer  # noqa: E402
-from infocontrol.experiments import TESSELLATIONS, measure_control, rank_action_sets  # noqa: E402
+from infocontrol.experiments import (  # noqa: E402
+    MEASURE_METHODS,
+    TESSELLATIONS,
+    measure_control,
+    rank_action_sets,
+)
 from infocontrol.ranking import RankCorrelation, rank_correlation  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
 from infocontrol.sampling import Transitions, random_walk  # noqa: E402
@@ -54,6 +59,7 @@ from infocontrol.sampling import Transitions, random_walk  # noqa: E402
 __all__ += [
     "TESSELLATIONS",
     "GridDiscretizer",
+    "MEASURE_METHODS",
     "RankCorrelation",
     "Transitions",
     "UnitStore",

@@ -24,9 +24,11 @@ from infocontrol.discretize import VoronoiDiscretizer
 from infocontrol.results import to_json
 from infocontrol.sampling import random_walk
 
-__all__ = ["measure_control", "rank_action_sets", "TESSELLATIONS"]
+__all__ = ["measure_control", "rank_action_sets", "MEASURE_METHODS", "TESSELLATIONS"]
 
 TESSELLATIONS = ("per_run", "shared")
+#: Names accepted by the ``method`` parameter: Voronoi cells + counts, or kNN without cells.
+MEASURE_METHODS = ("cells", "knn")
 _UNIT_KIND = "infocontrol.experiments/run-v1"
 
 # Per-run variables: (long_name, units).
@@ -121,6 +123,8 @@ class _RunUnit:
             tr = random_walk(env, config["n_transitions"], policy=config["policy"], rng=walk_seed)
         finally:
             env.close()
+        if config.get("method") == "knn":
+            return _knn_run(tr, config, est_seed)
         if self.shared is not None:
             disc = self.shared
         else:
@@ -158,6 +162,37 @@ class _RunUnit:
         for name, (long_name, units) in _RUN_VARIABLES.items():
             ds[name].attrs.update(long_name=long_name, units=units)
         return ds
+
+
+def _knn_run(tr, config: dict, seed) -> xr.Dataset:
+    """One run's values with ``method="knn"``: no cells (their variables are NaN or 0)."""
+    from infocontrol.knn import knn_control_information
+
+    ci = knn_control_information(
+        tr.observations,
+        tr.actions,
+        tr.next_observations,
+        k=config["k"],
+        categorical=config["categorical"] or None,
+        rng=seed,
+        n_bootstrap=config["n_bootstrap"],
+    )
+    values = {
+        "expected_mutual_information": float(ci.expected),
+        "expected_mutual_information_stderr": float(ci.stderr),
+        "n_samples": int(ci.n_samples),
+        "n_episodes": int(tr.n_episodes),
+        "n_cells": 0,
+        "n_states_visited": int(ci.n_states_visited),
+        "empty_cell_fraction": math.nan,
+        "mean_samples_per_state": float(ci.mean_samples_per_state),
+        "mean_samples_per_state_action": float(ci.mean_samples_per_state_action),
+        "tessellation_inertia": math.nan,
+    }
+    ds = xr.Dataset({k: ((), v) for k, v in values.items()})
+    for name, (long_name, units) in _RUN_VARIABLES.items():
+        ds[name].attrs.update(long_name=long_name, units=units)
+    return ds
 
 
 def _shared_tessellation(factories, names, template, n_transitions, policy, seed):
@@ -211,6 +246,9 @@ def _measure(
     progress,
     store,
     owner,
+    method="cells",
+    categorical=None,
+    k=3,
 ):
     if not isinstance(envs, dict) or not envs:
         raise TypeError(
@@ -226,7 +264,13 @@ def _measure(
                 f"Gymnasium environment); got {type(factory).__name__}."
             )
     n_transitions = check_int(n_transitions, "n_transitions", low=2, owner=owner)
-    n_cells = check_int(n_cells, "n_cells", low=1, owner=owner)
+    check_option(method, "method", MEASURE_METHODS, owner=owner)
+    if method == "knn":
+        n_cells = 0 if n_cells is None else n_cells  # no tessellation: n_cells is unused
+        k = check_int(k, "k", low=1, owner=owner)
+        categorical = [] if categorical is None else [int(c) for c in categorical]
+    else:
+        n_cells = check_int(n_cells, "n_cells", low=1, owner=owner)
     n_runs = check_int(n_runs, "n_runs", low=1, owner=owner)
     n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0, owner=owner)
     check_option(tessellation, "tessellation", TESSELLATIONS, owner=owner)
@@ -246,7 +290,7 @@ def _measure(
 
     shared = None
     tessellation_config: object = "per_run"
-    if tessellation == "shared":
+    if tessellation == "shared" and method == "cells":
         shared = _shared_tessellation(
             envs, names, template, n_transitions, policy_list, tessellation_root
         )
@@ -276,6 +320,8 @@ def _measure(
                     "seed": _seed_config(seed),
                 }
             )
+            if method == "knn":  # only then: the keys of stored cell runs stay as they were
+                configs[-1].update(method="knn", k=k, categorical=categorical)
     unit = _RunUnit(dict(envs), template, shared)
     results = run_units(
         unit,
@@ -319,6 +365,8 @@ def _measure(
         "tessellation": tessellation,
         "seed": _seed_config(root),
     }
+    if method == "knn":
+        config.update(method="knn", k=k, categorical=categorical)
     ds.attrs.update(
         config=to_json(config),
         estimator=str(estimator),
@@ -334,7 +382,8 @@ _SHARED_DOC = """
         Transitions (s, a, s') per run, collected by one uniform random walk
         (:func:`infocontrol.random_walk`) of a fresh environment.
     n_cells : int
-        Voronoi cells of the default tessellation (and the number of state labels).
+        Voronoi cells of the default tessellation (and the number of state labels); unused
+        (may be None) with ``method="knn"``.
     n_runs : int, default=20
         Independent runs per action set.
     estimator, correction : str, optional
@@ -372,14 +421,23 @@ _SHARED_DOC = """
         explicit ``rng``: with ``rng=None`` every call draws new seeds, hence new keys. A
         factory enters the key as the hash of its cloudpickle: a changed function or captured
         value is a new configuration (never a stale result), and a factory whose captured
-        state changes between calls is never found again."""
+        state changes between calls is never found again.
+    method : {"cells", "knn"}, default="cells"
+        ``cells``: tessellate and count (the reference paper's method, with ``estimator`` and
+        ``correction``). ``knn``: :func:`infocontrol.knn_control_information` on the
+        observations themselves, no tessellation (``n_cells``, ``estimator``, ``correction``,
+        ``discretizer`` and ``tessellation`` are unused; the cell variables are NaN or 0).
+    categorical : list of int, optional
+        With ``method="knn"``: observation columns matched exactly (e.g. a one-hot pick).
+    k : int, default=3
+        With ``method="knn"``: neighbours per sample."""
 
 
 def measure_control(
     make_env,
     *,
     n_transitions,
-    n_cells,
+    n_cells=None,
     n_runs=20,
     estimator="plugin",
     correction=None,
@@ -393,6 +451,9 @@ def measure_control(
     rng=None,
     progress=True,
     store=None,
+    method="cells",
+    categorical=None,
+    k=3,
 ) -> xr.Dataset:
     """Expected control information of one action set, over independent runs.
 
@@ -463,6 +524,9 @@ def measure_control(
         progress=progress,
         store=store,
         owner="measure_control",
+        method=method,
+        categorical=categorical,
+        k=k,
     )
     return ds.isel(action_set=0, drop=True)
 
@@ -471,7 +535,7 @@ def rank_action_sets(
     envs,
     *,
     n_transitions,
-    n_cells,
+    n_cells=None,
     n_runs=20,
     estimator="plugin",
     correction=None,
@@ -485,6 +549,9 @@ def rank_action_sets(
     rng=None,
     progress=True,
     store=None,
+    method="cells",
+    categorical=None,
+    k=3,
 ) -> xr.Dataset:
     """Rank action sets by their expected control information, with error bars.
 
@@ -547,6 +614,9 @@ def rank_action_sets(
         progress=progress,
         store=store,
         owner="rank_action_sets",
+        method=method,
+        categorical=categorical,
+        k=k,
     )
     from scipy.stats import rankdata
 

@@ -257,3 +257,68 @@ def test_an_action_with_one_sample_is_named():
     a[0] = 7
     with pytest.raises(ValueError, match="Action 7 has 1 sample"):
         ic.knn_control_information(obs, a, nxt)
+
+
+# --- integration -------------------------------------------------------------------------------
+
+
+class _OneStepEnv:
+    """A DisplacementSystem as a Gymnasium environment: a uniform state, one step, truncated."""
+
+    def __init__(self, system):
+        import gymnasium as gym
+
+        self.system = system
+        self.action_space = gym.spaces.Discrete(system.n_actions)
+        self.observation_space = gym.spaces.Box(-2.0, 2.0, (system.dim,), np.float64)
+        self._gen = np.random.default_rng(0)
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self._gen = np.random.default_rng(seed)
+        self._x = self._gen.uniform(-1, 1, self.system.dim)
+        return self._x.copy(), {}
+
+    def step(self, action):
+        step = self.system.displacements[0, action]
+        x = self._x + step + self.system.noise * self._gen.standard_normal(self.system.dim)
+        return x, 0.0, False, True, {}
+
+    def close(self):
+        pass
+
+
+def test_measure_control_with_knn_needs_no_cells():
+    system = DisplacementSystem(axis_moves(2, 0.1), 0.06)
+    truth = system.exact_control_information(200_000, rng=0)[0]
+    ds = ic.measure_control(
+        lambda: _OneStepEnv(system), n_transitions=4000, n_runs=2, method="knn",
+        executor="serial", rng=0, progress=False,
+    )  # fmt: skip
+    assert ds.sizes["run"] == 2
+    assert int(ds.n_cells.max()) == 0 and np.isnan(ds.empty_cell_fraction).all()
+    assert abs(float(ds.mean_expected_mutual_information) - truth) < 0.08 * truth
+    assert '"method":"knn"' in ds.attrs["config"]
+    with pytest.raises(ValueError, match="'method' parameter of measure_control"):
+        ic.measure_control(lambda: _OneStepEnv(system), n_transitions=100, method="voronoi")
+
+
+def test_reproduction_accepts_knn_and_leaves_the_cell_estimates_alone():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    import reproduce_table1 as rt
+
+    def first_mi_unit(estimates):
+        cfg = rt.make_config(
+            "smoke", estimates=estimates, mi_transitions=1500, mi_cells=30, mi_runs=1
+        )
+        unit = next(u for u in rt.build_units(cfg) if u["kind"] != "learn")
+        return rt.run_unit(unit).expected_mutual_information.values.reshape(-1)
+
+    with pytest.warns(UndersampledWarning):
+        with_knn = first_mi_unit(("plugin", "plugin+shuffle", "knn"))
+    without = first_mi_unit(("plugin", "plugin+shuffle"))
+    np.testing.assert_array_equal(with_knn[:2], without)
+    assert 0.0 < with_knn[2] < np.log(17)
