@@ -14,14 +14,23 @@ where printed). Two parts:
    grassberger, the README's choice at 20 samples per cell, and the paper's plug-in). Both
    estimators and k were fixed before the first ranking result.
 
-Run: nice -n 10 python examples/knn_regimes.py [--part errors|ranking|all] [--quick]
+3. forms (why this estimator): on a 2-D and a 4-D system, 8 seeds at N = 2*10^4, Ross's
+   estimate on the raw joint (S, S') and on (S, S' - S), Ross's I(A; S, S'-S) - I(A; S), and
+   the conditional (Frenzel-Pompe) form that ``ic.knn_control_information`` uses; once with
+   uniform random actions and once with a policy that depends on the state (where the first
+   forms estimate I(A; S) + M instead of M).
+
+Run: nice -n 10 python examples/knn_regimes.py [--part errors|ranking|forms|all] [--quick]
+     [--seeds 20]
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -153,20 +162,87 @@ def part_ranking(n, n_seeds, n_mc):
         print(f"| {key} | {right.mean():.3f} | {int(right.all(axis=1).sum())}/{len(v)} |")
 
 
+def policy_walk(system, n, gen, policy):
+    """Transitions of a DisplacementSystem (no categories) under p(a | s) = policy(x)."""
+    x = gen.uniform(-1.0, 1.0, (n, system.dim))
+    p = policy(x)
+    a = (gen.random(n)[:, None] > np.cumsum(p, axis=1)).sum(axis=1)
+    nxt = x + system.displacements[0, a] + system.noise * gen.standard_normal(x.shape)
+    return x, a, nxt
+
+
+def policy_truth(system, policy, n, gen):
+    """M = E[H(A | s) - H(A | s, s')] under p(a | s) = policy(x), by Monte Carlo."""
+    x, a, nxt = policy_walk(system, n, gen, policy)
+    prior = policy(x)
+    logp = -((nxt - x)[:, None, :] - system.displacements[0]) ** 2
+    logp = logp.sum(axis=2) / (2 * system.noise**2) + np.log(prior)
+    post = np.exp(logp - logp.max(axis=1, keepdims=True))
+    post /= post.sum(axis=1, keepdims=True)
+    ent = lambda q: -(q * np.log(np.where(q > 0, q, 1.0))).sum(axis=1)  # noqa: E731
+    return float(np.mean(ent(prior) - ent(post)))
+
+
+def part_forms(n, n_seeds, n_mc):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.naive import ross_mutual_information as ross
+
+    def standardized(v):
+        return v / v.std(axis=0)
+
+    print(f"\n### Estimator forms, N = {n:,}, {n_seeds} seeds: mean relative error (sd)\n")
+    print("| system | policy | true M | Ross on (S, S') | Ross on (S, S'-S) | "
+          "Ross (S, S'-S) - Ross S | Frenzel-Pompe (ours) |")  # fmt: skip
+    print("|---|---|---:|---:|---:|---:|---:|")
+    for name, system in {
+        "2-D, 5 actions": DisplacementSystem(axis_moves(2, 0.1), 0.06),
+        "4-D, 9 actions": DisplacementSystem(axis_moves(4, 0.1), 0.05),
+    }.items():
+        K = system.n_actions
+        for label, policy in {
+            "uniform": lambda x, K=K: np.full((len(x), K), 1.0 / K),
+            "state-dependent": lambda x, K=K: _softmax(x[:, :1] * np.linspace(-1.5, 1.5, K)),
+        }.items():
+            truth = policy_truth(system, policy, n_mc, np.random.default_rng(1))
+            errs = {key: [] for key in range(4)}
+            for seed in np.random.SeedSequence(2028).spawn(n_seeds):
+                x, a, nxt = policy_walk(system, n, np.random.default_rng(seed), policy)
+                xs, ds = standardized(x), standardized(nxt - x)
+                both = np.hstack([xs, ds])
+                values = [
+                    ross(np.hstack([xs, standardized(nxt)]), a),
+                    ross(both, a),
+                    ross(both, a) - ross(xs, a),
+                    ic.knn_control_information(x, a, nxt, rng=seed).expected,
+                ]
+                for key, v in enumerate(values):
+                    errs[key].append(100 * (v - truth) / truth)
+            cells = " | ".join(f"{np.mean(e):+.1f}% ({np.std(e, ddof=1):.1f})" for e in errs.values())
+            print(f"| {name} | {label} | {truth:.4f} | {cells} |", flush=True)
+
+
+def _softmax(z):
+    e = np.exp(z - z.max(axis=1, keepdims=True))
+    return e / e.sum(axis=1, keepdims=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", choices=("errors", "ranking", "all"), default="all")
+    parser.add_argument("--part", choices=("errors", "ranking", "forms", "all"), default="all")
+    parser.add_argument("--seeds", type=int, default=20, help="seeds of the ranking part")
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for the tests")
     args = parser.parse_args()
     t0 = time.perf_counter()
     if args.quick:
         sizes, n_mc, ks, n_rank, n_seeds = [2000], 20_000, [3], 2000, 2
     else:
-        sizes, n_mc, ks, n_rank, n_seeds = [20_000, 200_000], 10**7, [3, 5, 10], 200_000, 20
+        sizes, n_mc, ks, n_rank, n_seeds = [20_000, 200_000], 10**7, [3, 5, 10], 200_000, args.seeds
     if args.part in ("errors", "all"):
         part_errors(sizes, n_mc, ks)
     if args.part in ("ranking", "all"):
         part_ranking(n_rank, n_seeds, n_mc)
+    if args.part in ("forms", "all"):
+        part_forms(2000 if args.quick else 20_000, 2 if args.quick else 8, n_mc)
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 
