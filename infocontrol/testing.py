@@ -196,6 +196,17 @@ class DisplacementSystem:
     scale : callable, optional
         b(x): array (n, d) -> array (n,), a state-dependent factor of the displacements
         (default 1).
+
+    Examples
+    --------
+    >>> from infocontrol.testing import DisplacementSystem, axis_moves
+    >>> system = DisplacementSystem(axis_moves(2, 0.1), noise=0.06)   # rest or +-0.1 per axis
+    >>> m, se = system.exact_control_information(10**5, rng=0)
+    >>> round(m, 2), se < 0.002
+    (0.73, True)
+    >>> obs, actions, next_obs = system.sample(1000, rng=0)
+    >>> obs.shape, int(actions.max())
+    ((1000, 2), 4)
     """
 
     def __init__(self, displacements, noise, *, next_category=None, scale=None):
