@@ -322,3 +322,21 @@ def test_reproduction_accepts_knn_and_leaves_the_cell_estimates_alone():
     without = first_mi_unit(("plugin", "plugin+shuffle"))
     np.testing.assert_array_equal(with_knn[:2], without)
     assert 0.0 < with_knn[2] < np.log(17)
+
+
+@pytest.mark.slow
+def test_regimes_script_runs_quick():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run(
+        [sys.executable, str(root / "examples" / "knn_regimes.py"), "--quick"],
+        cwd=root, capture_output=True, text=True, timeout=900, check=True,
+        env={**__import__("os").environ, "PYTHONPATH": str(root)},
+    ).stdout  # fmt: skip
+    rows = [line for line in out.splitlines() if line.startswith("| paper-like")]
+    assert len(rows) == 1 and "%" in rows[0]
+    assert out.count("| kNN (k=3) |") == 1
+    assert "Frenzel-Pompe (ours)" in out
