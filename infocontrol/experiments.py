@@ -146,22 +146,33 @@ class _RunUnit:
             rng=est_seed,
             n_bootstrap=config["n_bootstrap"],
         )
-        values = {
-            "expected_mutual_information": float(ci.expected),
-            "expected_mutual_information_stderr": float(ci.stderr),
-            "n_samples": int(ci.n_samples),
-            "n_episodes": int(tr.n_episodes),
-            "n_cells": n_cells,
-            "n_states_visited": int(ci.n_states_visited),
-            "empty_cell_fraction": 1.0 - ci.n_states_visited / n_cells,
-            "mean_samples_per_state": float(ci.mean_samples_per_state),
-            "mean_samples_per_state_action": float(ci.mean_samples_per_state_action),
-            "tessellation_inertia": _inertia(disc, tr.observations, s),
-        }
-        ds = xr.Dataset({k: ((), v) for k, v in values.items()})
-        for name, (long_name, units) in _RUN_VARIABLES.items():
-            ds[name].attrs.update(long_name=long_name, units=units)
-        return ds
+        return _run_dataset(
+            ci,
+            tr,
+            n_cells,
+            1.0 - ci.n_states_visited / n_cells,
+            _inertia(disc, tr.observations, s),
+        )
+
+
+def _run_dataset(ci, tr, n_cells, empty_cell_fraction, inertia) -> xr.Dataset:
+    """The per-run variables of one estimate (``_RUN_VARIABLES``) as a Dataset of scalars."""
+    values = {
+        "expected_mutual_information": float(ci.expected),
+        "expected_mutual_information_stderr": float(ci.stderr),
+        "n_samples": int(ci.n_samples),
+        "n_episodes": int(tr.n_episodes),
+        "n_cells": n_cells,
+        "n_states_visited": int(ci.n_states_visited),
+        "empty_cell_fraction": empty_cell_fraction,
+        "mean_samples_per_state": float(ci.mean_samples_per_state),
+        "mean_samples_per_state_action": float(ci.mean_samples_per_state_action),
+        "tessellation_inertia": inertia,
+    }
+    ds = xr.Dataset({k: ((), v) for k, v in values.items()})
+    for name, (long_name, units) in _RUN_VARIABLES.items():
+        ds[name].attrs.update(long_name=long_name, units=units)
+    return ds
 
 
 def _knn_run(tr, config: dict, seed) -> xr.Dataset:
@@ -177,22 +188,7 @@ def _knn_run(tr, config: dict, seed) -> xr.Dataset:
         rng=seed,
         n_bootstrap=config["n_bootstrap"],
     )
-    values = {
-        "expected_mutual_information": float(ci.expected),
-        "expected_mutual_information_stderr": float(ci.stderr),
-        "n_samples": int(ci.n_samples),
-        "n_episodes": int(tr.n_episodes),
-        "n_cells": 0,
-        "n_states_visited": int(ci.n_states_visited),
-        "empty_cell_fraction": math.nan,
-        "mean_samples_per_state": float(ci.mean_samples_per_state),
-        "mean_samples_per_state_action": float(ci.mean_samples_per_state_action),
-        "tessellation_inertia": math.nan,
-    }
-    ds = xr.Dataset({k: ((), v) for k, v in values.items()})
-    for name, (long_name, units) in _RUN_VARIABLES.items():
-        ds[name].attrs.update(long_name=long_name, units=units)
-    return ds
+    return _run_dataset(ci, tr, 0, math.nan, math.nan)
 
 
 def _shared_tessellation(factories, names, template, n_transitions, policy, seed):
