@@ -199,9 +199,9 @@ def knn_control_information(
     textbook estimate on the raw joint (S, S'): when steps are small, S' is close to S and the
     joint sample is a thin sheet around the diagonal; a neighbour ball of the 2d-dimensional
     joint is then much wider than the sheet, covers the displacements of several actions and
-    cannot tell them apart (we measured -9% in 2-D, -84% in 4-D and -93% in 6-D with the raw
-    joint, against -2% to -10% on (S, S' - S), at 2*10^4 samples). Each block is standardized
-    on its own, so the displacement, not the spread of the states, sets its scale.
+    cannot tell them apart (``examples/knn_regimes.py --part forms`` measures it: see the
+    README). Each block is standardized on its own, so the displacement, not the spread of the
+    states, sets its scale.
 
     **The estimator** (Frenzel & Pompe 2007; Kraskov et al. 2004 with a discrete variable as
     in Ross 2014). For sample i, eps_i is the max-norm distance to its k-th nearest neighbour
@@ -211,9 +211,8 @@ def knn_control_information(
     n_{s,i} those of any action within eps_i in s. M = mean_i [psi(k) - psi(m_i) - psi(n_{a,i})
     + psi(n_{s,i})]. This conditional form is consistent for any policy p(a | s); the
     alternatives I(A; (S, S' - S)) (valid only if A is independent of S) and
-    I(A; (S, S' - S)) - I(A; S) had the same or a larger bias under a uniform random policy
-    (+2.3%, +2.3%, +2.5% on a 2-D system at 2*10^4 samples, 8 seeds) and the first is 24% high
-    under a state-dependent policy, where this one is within 1.5%.
+    I(A; (S, S' - S)) - I(A; S) have about the same bias under a uniform random policy, and
+    under a state-dependent policy the first estimates I(A; S) + M instead of M (same script).
 
     **Categorical columns** are matched exactly: each combination of their values in (s, s')
     is a separate continuous space for the joint counts, and each combination in s for the
@@ -232,8 +231,8 @@ def knn_control_information(
     **Bias and failure modes.** The bias comes from the ratio p(a | s, s') varying inside the
     neighbour balls; it grows with the dimension (2 d continuous dimensions for d continuous
     state columns) and with k, and shrinks with n. It is negative when the displacements of
-    different actions are close compared with the balls: in 12 dimensions at 2*10^4 samples
-    we measured -10% (see the README's tables for what ``examples/knn_regimes.py`` measures).
+    different actions are close compared with the balls, as in 6-D states (12 dimensions) at
+    2*10^4 samples; the README's tables (``examples/knn_regimes.py``) give the errors.
     Deterministic transitions (no noise) make the densities singular: M is then the discrete
     entropy of the distinguishable actions and the estimate is only as good as the jitter
     scale allows. Autocorrelated samples (a trajectory) are treated as independent.
@@ -252,9 +251,9 @@ def knn_control_information(
 
     **Cost.** Time O(n log n) in the number of samples for a fixed dimension (a cKDTree query
     per (categories, action) group, one count per group through a numba KD-tree that adds up
-    whole nodes inside a ball), growing with the dimension; memory linear in n. About 13 s for
-    2*10^5 samples of 6 continuous + 5 categorical columns on one core
-    (``benchmarks/bench_knn.py``). ``n_bootstrap`` replicates cost half an estimate each.
+    whole nodes inside a ball), growing with the dimension and with k; memory linear in n.
+    ``benchmarks/bench_knn.py`` times 2*10^5 samples of 6 continuous + 5 categorical columns
+    (README). ``n_bootstrap`` replicates cost half an estimate each.
 
     References
     ----------
