@@ -7,9 +7,13 @@ core, and >= 10x faster than the peer.
 The peer is NPEET's algorithm's nearest relative that installs (NPEET itself is not on PyPI):
 ``sklearn.feature_selection.mutual_info_classif``'s Ross (2014) estimator written for
 multivariate data (``tests/naive.py: ross_mutual_information``), applied per exact-match
-category group to the same standardized (s, s' - s). It computes Ross's I(A; (S, S' - S)),
-one neighbour search and one radius count per point; ours does the same search and three counts
-(the conditional form), so the peer does less work per point. The peer runs on subsamples of
+category group to the same standardized (s, s' - s), plus the plug-in I(A; categories of
+(s, s')). It computes Ross's I(A; (S, S' - S)) (= M when A is independent of S), one neighbour
+search and one radius count per point; ours does the same search and three counts (the
+conditional form), so the peer does less work per point. scikit-learn's KDTree counts are
+compiled code too: measured on the shared machine, the two take about the same time, so the
+10x goal is NOT met against this peer (NPEET's ``micd``, a difference of Kozachenko-Leonenko
+entropies, is vectorised the same way and would not be slower either). The peer runs on subsamples of
 n_small and 2 n_small transitions (it would take long at 2*10^5 when the machine is shared); its
 time at 2*10^5 is extrapolated with the power law through those two points, and the script
 prints the measured ratio at the subsample sizes as well. Both run on one thread.
@@ -26,6 +30,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from sklearn.metrics import mutual_info_score
 
 import infocontrol as ic
 from infocontrol.testing import DisplacementSystem
@@ -41,7 +46,7 @@ def peer(obs, actions, nxt, categorical, k):
     z = np.hstack([x / x.std(axis=0), delta / delta.std(axis=0)])
     groups = np.unique(np.c_[obs[:, categorical], nxt[:, categorical]], axis=0, return_inverse=True)
     codes = groups[1].reshape(-1)
-    total = 0.0
+    total = mutual_info_score(codes, actions)  # the discrete part, plug-in
     for g in np.unique(codes):
         mask = codes == g
         labels = actions[mask]
@@ -76,7 +81,7 @@ def main():
         rows.append((n, t_ours, t_peer, v_ours, v_peer))
         print(
             f"n = {n:>7,}: ours {t_ours:6.2f} s (M = {v_ours:.4f}), peer {t_peer:6.2f} s "
-            f"(Ross I(A; S, S'-S) = {v_peer:.4f}): {t_peer / t_ours:.1f}x",
+            f"(Ross I(A; S, S') = {v_peer:.4f}): {t_peer / t_ours:.1f}x",
             flush=True,
         )
     t_full, v_full = timed(lambda: ours(obs, actions, nxt).expected)
