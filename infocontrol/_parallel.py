@@ -12,14 +12,21 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import os
+import warnings
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
 
 import cloudpickle
 from tqdm.auto import tqdm
 
+from infocontrol._longrun import raise_on_sigterm, watch_parent
 from infocontrol._validation import check_int
 
-__all__ = ["map_units", "resolve_executor", "run_units"]
+__all__ = ["RunReport", "map_units", "resolve_executor", "run_units"]
+
+
+class StoreWarning(UserWarning):
+    """Stored units were damaged (moved to the store's quarantine/ and recomputed)."""
 
 
 def _call_pickled(payload: bytes, unit):
@@ -47,7 +54,11 @@ def resolve_executor(executor=None, n_jobs=None):
         workers = n_jobs if n_jobs is not None else (os.cpu_count() or 1)
         if workers == 1:
             return None, False
-        return cf.ProcessPoolExecutor(max_workers=workers), True
+        # Each worker watches this process and exits when it dies (SIGKILL runs no cleanup).
+        pool = cf.ProcessPoolExecutor(
+            max_workers=workers, initializer=watch_parent, initargs=(os.getpid(),)
+        )
+        return pool, True
     if not isinstance(executor, cf.Executor):
         raise TypeError(
             "The 'executor' parameter must be None, 'serial' or a concurrent.futures.Executor "
@@ -95,7 +106,10 @@ def map_units(
     Exception
         The first exception raised by a unit, after cancelling the units not yet started.
     KeyboardInterrupt
-        Pending units are cancelled and the own pool is shut down without waiting.
+        Pending units are cancelled and the workers of the own pool are terminated (units
+        running there are lost; finished ones were already yielded). SIGTERM arrives as
+        :class:`infocontrol._longrun.Terminated`, a KeyboardInterrupt, inside
+        :func:`run_units`.
 
     Examples
     --------
@@ -136,7 +150,38 @@ def map_units(
             for future in futures:
                 future.cancel()
         if owned:
+            if not clean:
+                _terminate_workers(pool)
             pool.shutdown(wait=clean, cancel_futures=not clean)
+
+
+def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """Stop the pool's worker processes now: shutdown() alone lets running units finish (and
+    the interpreter waits for them at exit), which after Ctrl-C or SIGTERM can be hours."""
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            process.terminate()
+        except (OSError, ValueError, AttributeError):  # already gone
+            pass
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            process.join(timeout=5)
+        except (OSError, ValueError, AttributeError, AssertionError):
+            pass
+
+
+@dataclass
+class RunReport:
+    """What one call of :func:`run_units` did, filled in as it goes (so a caller still has it
+    after an interruption): units ``reused`` (loaded and verified), ``computed`` (and saved),
+    ``quarantined`` (paths in the store's quarantine/, with the reason), and ``unsaved`` (a
+    unit the store refused, kept at this path)."""
+
+    reused: int = 0
+    computed: int = 0
+    quarantined: list = field(default_factory=list)
+    unsaved: str = ""
+    computed_indices: list = field(default_factory=list)
 
 
 def run_units(
@@ -148,6 +193,7 @@ def run_units(
     n_jobs: int | None = None,
     progress: bool = True,
     desc: str = "units",
+    report: RunReport | None = None,
 ) -> list:
     """``[fn(config) for config in configs]`` through :func:`map_units`, resumable with a store.
 
@@ -156,24 +202,83 @@ def run_units(
     under their configuration are loaded instead of run, and each finished unit is saved as
     soon as it arrives, by this process (workers need no access to the directory). Returns the
     datasets in the order of ``configs``.
-    """
-    from infocontrol.results import UnitStore
 
+    A stored unit is used only if its bytes match its digest (see
+    :class:`~infocontrol.results.UnitStore`); one that does not (damaged, legacy, another
+    configuration) is moved to the store's ``quarantine/`` and recomputed, and one
+    :class:`StoreWarning` names how many and why. The store is checked for writability before
+    any unit runs. If a save fails mid-run, the run stops with
+    :class:`~infocontrol.results.StoreWriteError`; the unit just computed is kept in a fresh
+    temporary directory whose path the message gives, and every unit saved before stays.
+    SIGTERM during the call raises :class:`~infocontrol._longrun.Terminated` (and Ctrl-C
+    KeyboardInterrupt): the own pool's workers are stopped. ``report`` (a :class:`RunReport`)
+    is filled in as the run goes.
+    """
+    from infocontrol.results import StoreWriteError, UnitStore
+
+    report = RunReport() if report is None else report
     if store is not None and not isinstance(store, UnitStore):
         store = UnitStore(store)
+    if store is not None:
+        store.check_writable()
     results: list = [None] * len(configs)
     todo = []
     for i, config in enumerate(configs):
         if store is not None and config in store:
-            results[i] = store.load(config)
-        else:
-            todo.append(i)
+            try:
+                results[i] = store.load(config)
+                report.reused += 1
+                continue
+            except KeyError as exc:  # damaged (DamagedUnitError), or removed meanwhile
+                reason = getattr(exc, "reason", None)
+                moved = store.quarantine(config) if reason else None
+                if moved is not None:
+                    report.quarantined.append((str(moved), reason))
+        todo.append(i)
+    if report.quarantined:
+        reasons = sorted({r for _, r in report.quarantined})
+        counts = ", ".join(f"{sum(r == q for _, r in report.quarantined)} {q}" for q in reasons)
+        warnings.warn(
+            f"{len(report.quarantined)} stored unit(s) could not be trusted and are recomputed "
+            f"({counts}); moved to {store.directory / 'quarantine'}.",
+            StoreWarning,
+            stacklevel=2,
+        )
     pending = [configs[i] for i in todo]
-    for j, ds in map_units(
-        fn, pending, executor=executor, n_jobs=n_jobs, progress=progress, desc=desc
-    ):
-        i = todo[j]
-        if store is not None:
-            store.save(configs[i], ds)
-        results[i] = ds
+    with raise_on_sigterm():
+        for j, ds in map_units(
+            fn, pending, executor=executor, n_jobs=n_jobs, progress=progress, desc=desc
+        ):
+            i = todo[j]
+            if store is not None:
+                try:
+                    store.save(configs[i], ds)
+                except OSError as exc:
+                    raise StoreWriteError(
+                        _unsaved_message(store, configs[i], ds, exc, report)
+                    ) from exc
+            results[i] = ds
+            report.computed += 1
+            report.computed_indices.append(i)
     return results
+
+
+def _unsaved_message(store, config, ds, exc, report) -> str:
+    from infocontrol.results import keep_unsaved
+
+    why = f"{type(exc).__name__}: {getattr(exc, 'strerror', None) or exc}"
+    try:
+        kept = keep_unsaved(config, ds)
+    except OSError as second:
+        return (
+            f"Saving a unit to the 'store' directory {store.directory} failed ({why}), and so "
+            f"did keeping it in a temporary directory ({second}); run stopped. The "
+            f"{report.computed} unit(s) saved before are in the store."
+        )
+    report.unsaved = str(kept)
+    return (
+        f"Saving a unit to the 'store' directory {store.directory} failed ({why}); run stopped. "
+        f"The unit just computed is kept in {kept} (with its .sha256): copy both into the "
+        f"store once it is writable, and rerun. The {report.computed} unit(s) saved before "
+        f"are in the store."
+    )

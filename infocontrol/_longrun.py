@@ -1,0 +1,140 @@
+"""Machinery of long runs: signals become exceptions, workers die with their parent, and each
+invocation of a runner leaves one JSON line saying what it did.
+
+Used by :func:`infocontrol._parallel.run_units` / :func:`~infocontrol._parallel.map_units` and by
+the study scripts (``examples/reproduce_table1.py``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+__all__ = ["RunLog", "Terminated", "raise_on_sigterm", "watch_parent"]
+
+_POLL_SECONDS = 0.5
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM received. A KeyboardInterrupt, so it unwinds (``finally`` blocks, the pool's
+    shutdown) exactly as Ctrl-C does, and code that handles one handles both."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(f"signal {signal.Signals(signum).name}")
+
+
+@contextlib.contextmanager
+def raise_on_sigterm():
+    """Within the block, SIGTERM raises :class:`Terminated` in the main thread.
+
+    Python's default for SIGTERM ends the process at once: no ``finally`` runs, nothing is
+    recorded and a process pool's workers are left running. A handler the caller installed
+    itself is respected (left in place); outside the main thread nothing is changed.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGTERM)
+    if previous not in (signal.SIG_DFL, None):
+        yield
+        return
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def _watch(parent_pid: int, initial_ppid: int) -> None:
+    while True:
+        time.sleep(_POLL_SECONDS)
+        # Re-parenting (fork start method) shows at once, even while the dead parent is a
+        # zombie; the pid check covers start methods whose direct parent is a server process.
+        if os.getppid() != initial_ppid or not _alive(parent_pid):
+            os._exit(70)
+
+
+def watch_parent(parent_pid: int) -> None:
+    """Worker initializer: exit this process within a second of ``parent_pid`` dying.
+
+    A daemon thread polls the parent (twice a second): after SIGKILL of the main process,
+    which runs no cleanup, its pool's workers would otherwise finish (or hang in) their units
+    for minutes. Portable (POSIX and Windows), no ctypes.
+    """
+    thread = threading.Thread(
+        target=_watch, args=(parent_pid, os.getppid()), daemon=True, name="infocontrol-parent"
+    )
+    thread.start()
+
+
+def _status(exc: BaseException | None) -> str:
+    if exc is None:
+        return "finished"
+    if isinstance(exc, Terminated):
+        return "terminated (SIGTERM)"
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted (SIGINT)"
+    return f"failed ({type(exc).__name__})"
+
+
+class RunLog:
+    """Context manager appending one JSON line per invocation to ``path`` (e.g. runs.jsonl).
+
+    The line is written on exit, however the block ends: finished, interrupted (SIGINT),
+    terminated (SIGTERM, inside :func:`raise_on_sigterm`) or failed; only SIGKILL leaves none.
+    It holds ``record`` (given fields, plus any set with :meth:`update` during the run), the
+    ``status``, ``wall_seconds`` and ``finished_utc``. Fields whose value is callable are
+    called at exit (e.g. a count of the units stored by then).
+
+    Examples
+    --------
+    >>> import json, tempfile, pathlib
+    >>> from infocontrol._longrun import RunLog
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "runs.jsonl"
+    >>> with RunLog(path, units=3) as log:
+    ...     log.update(computed=3)
+    >>> record = json.loads(path.read_text())
+    >>> record["status"], record["units"], record["computed"]
+    ('finished', 3, 3)
+    """
+
+    def __init__(self, path, **record):
+        self.path = Path(path)
+        self.record = dict(record)
+        self._t0 = None
+
+    def update(self, **fields) -> None:
+        self.record.update(fields)
+
+    def __enter__(self):
+        self._t0 = time.perf_counter()
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        record = {k: (v() if callable(v) else v) for k, v in self.record.items()}
+        record.update(
+            status=_status(exc),
+            wall_seconds=round(time.perf_counter() - self._t0, 1),
+            finished_utc=datetime.now(UTC).isoformat(timespec="seconds"),
+        )
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path, "a") as fh:
+            fh.write(json.dumps(record, sort_keys=True) + "\n")
+        return False

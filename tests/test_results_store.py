@@ -1,0 +1,239 @@
+"""The unit store under damage, and long runs under signals and failing disks (issue 10, 1-4)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import infocontrol.results
+from infocontrol._parallel import RunReport, StoreWarning, run_units
+from infocontrol.results import DamagedUnitError, StoreWriteError, UnitStore
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _unit(config):
+    return xr.Dataset({"value": ((), float(config["i"]) ** 2), "frame": ("f", ["world"])})
+
+
+def _configs(n=4):
+    return [{"i": i, "grid": "damage"} for i in range(n)]
+
+
+def _flip_bit(path):
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+def _replace_with_other_unit(path, store):
+    other = {"i": 99, "grid": "damage"}
+    store.save(other, _unit(other))
+    os.replace(store.path(other), path)
+    os.replace(store.digest_path(other), f"{path}.sha256")
+
+
+DAMAGE = {
+    "truncated": lambda p, s: p.write_bytes(p.read_bytes()[:500]),
+    "zero_length": lambda p, s: p.write_bytes(b""),
+    "random_bytes": lambda p, s: p.write_bytes(np.random.default_rng(0).bytes(p.stat().st_size)),
+    "flipped_bit": lambda p, s: _flip_bit(p),
+    "no_digest": lambda p, s: os.unlink(f"{p}.sha256"),
+    "another_config": _replace_with_other_unit,
+}
+
+
+@pytest.mark.parametrize("damage", sorted(DAMAGE))
+def test_a_damaged_unit_is_quarantined_reported_once_and_recomputed(tmp_path, damage, monkeypatch):
+    store = UnitStore(tmp_path / "units")
+    configs = _configs()
+    run_units(_unit, configs, store=store, executor="serial", progress=False)
+    victim = store.path(configs[2])
+    original = victim.read_bytes()
+    DAMAGE[damage](victim, store)
+    assert store.check(configs[2]) not in ("ok", "missing")
+    assert [store.check(c) for c in configs[:2] + configs[3:]] == ["ok"] * 3
+
+    # netCDF/HDF5 must never see unverified bytes (a flipped bit once made it spin forever).
+    parsed = []
+    real_parse = infocontrol.results._parse
+    monkeypatch.setattr(
+        infocontrol.results,
+        "_parse",
+        lambda data, path: parsed.append(data) or real_parse(data, path),
+    )
+    with pytest.raises(DamagedUnitError):
+        store.load(configs[2])
+    assert parsed == []
+
+    calls = []
+
+    def unit(config):
+        calls.append(config["i"])
+        return _unit(config)
+
+    report = RunReport()
+    with pytest.warns(StoreWarning) as warned:
+        results = run_units(unit, configs, store=store, executor="serial", progress=False,
+                            report=report)  # fmt: skip
+    assert len(warned) == 1 and "\n" not in str(warned[0].message)
+    assert "quarantine" in str(warned[0].message)
+    assert calls == [2] and (report.reused, report.computed) == (3, 1)
+    assert [float(r["value"]) for r in results] == [0.0, 1.0, 4.0, 9.0]
+    # Moved aside, never deleted; the recomputed unit verifies.
+    (moved,) = (tmp_path / "units" / "quarantine").glob("*.nc")
+    assert report.quarantined[0][0] == str(moved)
+    if damage not in ("no_digest", "another_config"):
+        assert moved.read_bytes() != original
+    assert store.check(configs[2]) == "ok"
+    assert len(store) == 4
+
+
+def test_a_unit_without_digest_is_legacy_until_stamped(tmp_path):
+    store = UnitStore(tmp_path)
+    config = {"i": 1}
+    store.save(config, _unit(config))
+    os.unlink(store.digest_path(config))
+    assert store.check(config) == infocontrol.results.LEGACY
+    assert store.stamp_legacy() == [store.path(config)]
+    assert store.check(config) == "ok" and float(store.load(config)["value"]) == 1.0
+    assert store.stamp_legacy() == []
+
+
+def test_the_committed_paper_units_all_carry_verifying_digests():
+    sys.path.insert(0, str(ROOT / "examples"))
+    import reproduce_table1 as rt
+
+    store = UnitStore(ROOT / "paper" / "results" / "paper" / "units")
+    units = rt.build_units(rt.make_config("paper"))
+    assert len(units) == 840
+    assert [store.check(u) for u in units] == ["ok"] * 840
+
+
+def _unwritable_directory(tmp_path):
+    if os.geteuid() != 0:
+        path = tmp_path / "read_only"
+        path.mkdir()
+        path.chmod(0o500)
+        return path
+    if not Path("/proc/self").is_dir():  # root ignores permissions; /proc refuses new files
+        pytest.skip("no unwritable directory for root on this system")
+    return Path("/proc/self")
+
+
+def test_an_unwritable_store_is_refused_before_any_unit_runs(tmp_path):
+    calls = []
+    store = _unwritable_directory(tmp_path)
+    with pytest.raises(StoreWriteError, match=r"The 'store' directory .* is not writable"):
+        run_units(lambda c: calls.append(c) or _unit(c), _configs(), store=store,
+                  executor="serial", progress=False)  # fmt: skip
+    assert calls == []
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(StoreWriteError, match="names a file"):
+        UnitStore(tmp_path / "a_file")
+
+
+def test_a_failed_save_mid_run_stops_and_keeps_the_computed_unit(tmp_path, monkeypatch):
+    store = UnitStore(tmp_path / "units")
+    real_save, saves = UnitStore.save, []
+
+    def save(self, config, ds):
+        if self.directory == store.directory and len(saves) == 2:
+            raise OSError(28, "No space left on device")
+        saves.append(config)
+        real_save(self, config, ds)
+
+    monkeypatch.setattr(UnitStore, "save", save)
+    configs = _configs()
+    report = RunReport()
+    with pytest.raises(StoreWriteError, match="No space left on device") as err:
+        run_units(_unit, configs, store=store, executor="serial", progress=False, report=report)
+    assert "kept in" in str(err.value) and "'store' directory" in str(err.value)
+    kept = Path(report.unsaved)
+    assert str(kept) in str(err.value)
+    monkeypatch.setattr(UnitStore, "save", real_save)
+    assert float(UnitStore(kept.parent).load(configs[2])["value"]) == 4.0  # nothing lost
+    assert [store.check(c) for c in configs] == ["ok", "ok", "missing", "missing"]
+
+
+# A parent that runs two slow units in its own process pool, each worker writing its pid.
+_PARENT = textwrap.dedent(
+    """
+    import os, sys, time
+    import xarray as xr
+    from infocontrol._longrun import RunLog
+    from infocontrol._parallel import run_units
+
+    pids = sys.argv[1]
+
+    def unit(config):
+        open(os.path.join(pids, str(os.getpid())), "w").close()
+        time.sleep(120)
+        return xr.Dataset({"value": ((), config["i"])})
+
+    with RunLog(os.path.join(pids, "..", "runs.jsonl"), units=2):
+        run_units(unit, [{"i": 0}, {"i": 1}], store=os.path.join(pids, "..", "units"),
+                  n_jobs=2, progress=False)
+    """
+)
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            return "\nState:\tZ" not in fh.read()  # a zombie has exited
+    except FileNotFoundError:
+        return False
+
+
+def _start_parent(tmp_path):
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    script = tmp_path / "parent.py"
+    script.write_text(_PARENT)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen([sys.executable, str(script), str(pids)], env=env,
+                            stderr=subprocess.PIPE)  # fmt: skip
+    deadline = time.monotonic() + 90
+    while len(list(pids.iterdir())) < 2:
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() < deadline, "the workers did not start"
+        time.sleep(0.05)
+    return proc, [int(p.name) for p in pids.iterdir()]
+
+
+def _wait_gone(pids, seconds):
+    deadline = time.monotonic() + seconds
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return [p for p in pids if _alive(p)]
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT, signal.SIGKILL])
+def test_signals_stop_the_workers_and_all_but_sigkill_are_recorded(tmp_path, sig):
+    proc, workers = _start_parent(tmp_path)
+    try:
+        proc.send_signal(sig)  # to the parent only, as `kill PID` does
+        proc.wait(timeout=30)
+        assert _wait_gone(workers, 5) == [], "workers outlived their parent"
+    finally:
+        proc.kill()
+        for pid in workers:
+            if _alive(pid):
+                os.kill(pid, signal.SIGKILL)
+    log = tmp_path / "runs.jsonl"
+    if sig == signal.SIGKILL:
+        assert not log.exists()
+        return
+    (record,) = [json.loads(line) for line in log.read_text().splitlines()]
+    expected = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted (SIGINT)"
+    assert record["status"] == expected and record["units"] == 2
