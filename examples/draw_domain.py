@@ -64,9 +64,11 @@ def draw_world(ax, env, *, distances=True, labels=True, half=None):
     return ax
 
 
-def figure_world(path):
+def world_figure():
+    """Fig. 1: the world in the single and the mediated scenario."""
     env = MediatedInteractionEnv(scenario="single")
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
+    # Constrained layout keeps the panel titles clear of the suptitle (tight_layout does not).
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4.9), layout="constrained")
     for ax, (scenario, seed, title) in zip(
         axes, (("single", 3, "(a) single"), ("mediated", 5, "(b) mediated")), strict=True
     ):
@@ -74,17 +76,17 @@ def figure_world(path):
         draw_world(ax, env)
         ax.set_title(title)
     fig.suptitle("The simulation world: range (dashed), goal area (green), disc, hook, picks")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    fig.get_layout_engine().set(w_pad=0.15, h_pad=0.12)  # inches between titles and panels
+    return fig
 
 
-def figure_frames(path):
+def frames_figure():
+    """Fig. 2: the directions e1, e2 of each frame at each pick, in one configuration."""
     env = MediatedInteractionEnv(scenario="single")
     # One configuration with every pick in reach and no two frames alike.
     env.reset(options={"disc_position": (1.0, 0.75), "hook_position": (-0.55, -0.45),
                        "hook_angle": 0.35})  # fmt: skip
-    fig, axes = plt.subplots(2, 3, figsize=(11, 7.6))
+    fig, axes = plt.subplots(2, 3, figsize=(11, 8.0), layout="constrained")
     for ax, name in zip(axes.flat, FRAMES, strict=True):
         draw_world(ax, env, distances=False, half=2.2)
         for pick in PICKS[1:]:
@@ -96,7 +98,19 @@ def figure_frames(path):
                 ax.annotate("", xy=tip, xytext=p, arrowprops=style, zorder=6)
         ax.set_title(f"{PAPER_LABELS[name]}  ({name})", fontsize=10)
     fig.suptitle("The six action sets: e1 (red) and e2 (blue) at each pick")
-    fig.tight_layout()
+    fig.get_layout_engine().set(w_pad=0.1, h_pad=0.12)
+    return fig
+
+
+def figure_world(path):
+    _save(world_figure(), path)
+
+
+def figure_frames(path):
+    _save(frames_figure(), path)
+
+
+def _save(fig, path):
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

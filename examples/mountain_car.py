@@ -10,7 +10,8 @@ This script
 1. runs ``run_learning`` (the learning-curve protocol) for several runs at lambda 0.9,
    alpha 0.5/8, and reports the mean episode length over the first 50 learning episodes;
 2. sweeps alpha for a few lambdas (first 50 episodes each), as in S&B's Fig. 12.10;
-3. writes a three-panel figure (default examples/figures/mountain_car.png).
+3. writes a three-panel figure (default examples/figures/mountain_car.png, the README's; a
+   ``--quick`` run writes results/mountain_car_quick.png instead, never the README's figure).
 
 Run:  python examples/mountain_car.py            (about 1-2 minutes on 2 cores)
       python examples/mountain_car.py --quick    (seconds; a smoke test)
@@ -31,6 +32,8 @@ from infocontrol.learning import QLambda, TileCoding, run_learning
 # S&B's tile-coding box for Mountain Car: position in [-1.2, 0.5], velocity in [-0.07, 0.07].
 LOW, HIGH = [-1.2, -0.07], [0.5, 0.07]
 SB_RANGE = (180.0, 230.0)  # S&B Fig. 12.10, steps per episode over the first 50 episodes
+# A smoke test's near-empty figure must not replace the README's (results/ is not committed).
+QUICK_OUT = Path(__file__).resolve().parents[1] / "results" / "mountain_car_quick.png"
 
 
 @dataclass
@@ -102,8 +105,13 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=Config.runs)
     parser.add_argument("--quick", action="store_true", help="tiny budget (smoke test)")
-    parser.add_argument("--out", type=Path, default=Config.out)
+    parser.add_argument(
+        "--out", type=Path, default=None,
+        help=f"figure to write (default {Config.out}; with --quick {QUICK_OUT})",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = QUICK_OUT if args.quick else Config.out
     cfg = Config(runs=args.runs, out=args.out)
     if args.quick:
         cfg = Config(

@@ -30,10 +30,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 from dataclasses import dataclass
-from datetime import UTC, datetime
 from pathlib import Path
 
 import cloudpickle
@@ -46,7 +46,9 @@ if str(ROOT) not in sys.path:  # run from a source checkout without installing
 
 import infocontrol as ic  # noqa: E402
 from domains.mediated import FRAMES, SCENARIOS, MediatedInteractionEnv  # noqa: E402
+from infocontrol._validation import check_float, check_int  # noqa: E402
 from infocontrol.learning import RBF, FixedSparse, QLambda, run_learning  # noqa: E402
+from infocontrol.ranking import ranks_within_error  # noqa: E402
 
 # The paper's Table 1 (R_global, M in nats), for the side-by-side comparison.
 PAPER_TABLE1 = {
@@ -201,6 +203,21 @@ def make_config(scale: str = "quick", **overrides) -> Config:
         if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
             setattr(cfg, f.name, float(value))
     cfg.rbf_resolution = tuple(float(r) for r in cfg.rbf_resolution)
+    # Counts: 0 only where it means something ('jobs' 0 = all cores, 'dask_local' 0 = off).
+    for name in ("seed", "jobs", "dask_local"):
+        check_int(getattr(cfg, name), name, low=0, owner="reproduce_table1")
+    counts = ("max_steps", "mi_runs", "mi_transitions", "mi_cells", "learn_runs", "learn_steps")
+    for name in (*counts, "n_checkpoints", "eval_episodes", "rbf_centers", "fsr_bins"):
+        check_int(getattr(cfg, name), name, low=1, owner="reproduce_table1")
+    for name in ("action_noise", "lam", "gamma", "epsilon"):
+        check_float(getattr(cfg, name), name, low=0, high=1, owner="reproduce_table1")
+    for name in ("a0", "boyan_n0"):
+        check_float(getattr(cfg, name), name, low=0, low_open=True, owner="reproduce_table1")
+    if len(cfg.rbf_resolution) != 2 or not 0 < cfg.rbf_resolution[0] <= cfg.rbf_resolution[1]:
+        raise ValueError(
+            "The 'rbf_resolution' option takes two numbers 0 < r_min <= r_max. "
+            f"Got {cfg.rbf_resolution!r} instead."
+        )
 
     def subset(name, allowed):
         values = getattr(cfg, name)
@@ -588,6 +605,15 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
         }
     )
     ds["r_global_rank"] = ("frame", _ranks(ds["r_global"].values))
+    # Frames within one SEM of each other share a rank: the runs cannot order them.
+    tied, _ = ranks_within_error(ds["r_global"].values, ds["r_global_sem"].values)
+    ds["r_global_tied_rank"] = ("frame", tied, {"long_name": "R_global rank, 1-SEM ties"})
+    # Each scenario's share of R_global: a scenario no frame ever scores in shows as all 0.
+    ds["r_scenario"] = (
+        learn["mean_return"].isel(checkpoint=slice(1, None))
+        .sum(("representation", "checkpoint"), skipna=False).mean("run")
+        .assign_attrs(long_name="R_global's part from each scenario (mean over runs)")
+    )  # fmt: skip
     ds["mutual_information_rank"] = (
         ("frame", "estimate"),
         np.stack(
@@ -595,7 +621,7 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
             axis=1,
         ),
     )
-    rho, tau, rho_lo, rho_hi, tau_lo, tau_hi, p = ([] for _ in range(7))
+    rho, tau, rho_lo, rho_hi, tau_lo, tau_hi, p, rho_t, tau_t, p_t = ([] for _ in range(10))
     seeds = unit_seed(cfg.seed, 2).spawn(len(ds.estimate))
     for k, e in enumerate(ds.estimate.values):
         try:
@@ -607,6 +633,15 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
             )
         except ValueError:  # e.g. every frame at the same R_global in a tiny run: undefined
             rc = _UNDEFINED_CORRELATION
+        try:  # against the tied ranks (negated: rank 1 is the highest score)
+            rt = ic.rank_correlation(
+                ds["mutual_information"].sel(estimate=e).values, -tied, n_bootstrap=0
+            )
+        except ValueError:
+            rt = _UNDEFINED_CORRELATION
+        rho_t.append(rt.spearman)
+        tau_t.append(rt.kendall)
+        p_t.append(rt.p_value)
         rho.append(rc.spearman)
         tau.append(rc.kendall)
         rho_lo.append(rc.spearman_ci[0])
@@ -622,6 +657,9 @@ def summarize(cfg: Config, mi: xr.Dataset, learn: xr.Dataset, *, n_bootstrap=200
         ("kendall_ci_low", tau_lo),
         ("kendall_ci_high", tau_hi),
         ("p_value", p),
+        ("spearman_tied", rho_t),
+        ("kendall_tied", tau_t),
+        ("p_value_tied", p_t),
     ]:
         ds[name] = ("estimate", np.asarray(vals, dtype=float))
     ds.attrs = dict(mi.attrs)
@@ -675,7 +713,7 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
         lines.append(
             f"| {f} ({PAPER_FIGURE.get(f, '-')}) "
             f"| {summary.r_global.values[i]:.2f} ± {summary.r_global_sem.values[i]:.2f} "
-            f"| {summary.r_global_rank.values[i]} | {pr:.2f} ± {pr_e:.2f} "
+            f"| {_tied_label(summary.r_global_tied_rank.values, i)} | {pr:.2f} ± {pr_e:.2f} "
             f"| {paper_r_rank.get(f, '-')} "
             f"| {summary.mutual_information.values[i, 0]:.4f} ± "
             f"{summary.mutual_information_sem.values[i, 0]:.4f} "
@@ -707,15 +745,17 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
         "",
         f"### Rank correlation between M and R_global ({summary.sizes['frame']} frames)",
         "",
-        "| M estimate | Spearman rho [95% CI] | Kendall tau [95% CI] | exact p (rho) |",
-        "|---|---|---|---|",
+        "| M estimate | Spearman rho [95% CI] | Kendall tau [95% CI] | exact p (rho) "
+        "| rho, 1-SEM ties | tau, 1-SEM ties | exact p, ties |",
+        "|---|---|---|---|---|---|---|",
     ]
     for k, e in enumerate(est):
         lines.append(
             f"| {e} | {summary.spearman.values[k]:.3f} [{summary.spearman_ci_low.values[k]:.2f}, "
             f"{summary.spearman_ci_high.values[k]:.2f}] | {summary.kendall.values[k]:.3f} "
             f"[{summary.kendall_ci_low.values[k]:.2f}, {summary.kendall_ci_high.values[k]:.2f}] "
-            f"| {summary.p_value.values[k]:.3f} |"
+            f"| {summary.p_value.values[k]:.3f} | {summary.spearman_tied.values[k]:.3f} "
+            f"| {summary.kendall_tied.values[k]:.3f} | {summary.p_value_tied.values[k]:.3f} |"
         )
     paper = ic.rank_correlation(
         [PAPER_TABLE1[f][1][0] for f in PAPER_TABLE1],
@@ -723,44 +763,93 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
         n_bootstrap=0,
     )
     lines.append(
-        f"| paper (plug-in) | {paper.spearman:.3f} | {paper.kendall:.3f} | {paper.p_value:.3f} |"
+        f"| paper (plug-in) | {paper.spearman:.3f} | {paper.kendall:.3f} | {paper.p_value:.3f} "
+        "| - | - | - |"
     )
+    lines += ["", reading(summary, paper.spearman)]
     return "\n".join(lines) + "\n"
 
 
-def write_figures(out: Path, mi, learn, summary, *, domain_figures: bool = True) -> list:
-    """Fig. 3 (learning curves per scenario x representation), M against R_global, and (with
-    ``domain_figures``) the world and the frames (Figs. 1 and 2)."""
-    import matplotlib
+def _tied_label(tied_ranks, i) -> str:
+    """'3', or '5-6 (tie)' for a frame that shares its rank with others."""
+    same = np.flatnonzero(tied_ranks == tied_ranks[i])
+    if len(same) == 1:
+        return f"{tied_ranks[i]:.0f}"
+    low = tied_ranks[i] - (len(same) - 1) / 2
+    return f"{low:.0f}-{low + len(same) - 1:.0f} (tie)"
 
-    matplotlib.use("Agg")
+
+def reading(summary: xr.Dataset, paper_spearman: float) -> str:
+    """What the table says, in words generated from its numbers (never typed by hand)."""
+    est = [str(e) for e in summary.estimate.values]
+    rho, p = summary["spearman"].values, summary["p_value"].values
+    n = summary.sizes["frame"]
+    text = [
+        f"**Reading.** With the paper's estimate ({est[0]}), M "
+        + ("agrees with" if rho[0] > 0 else "runs against")
+        + f" R_global's ranking (Spearman rho = {rho[0]:.2f}, exact p = {p[0]:.2f}; "
+        f"paper: {paper_spearman:.2f})"
+    ]
+    if len(est) > 1 and np.isfinite(rho).any():
+        best = int(np.nanargmax(rho))
+        text.append(f"the estimate closest to R_global is {est[best]} (rho = {rho[best]:.2f}, "
+                    f"p = {p[best]:.2f})")  # fmt: skip
+    n_sig = int(np.sum(p < 0.05))
+    text.append(
+        f"{n_sig} of {len(est)} estimates reach p < 0.05 over these {n} frames"
+        + ("" if n_sig else ", so none shows an agreement the runs can tell from chance")
+    )
+    groups = {}
+    for f, r in zip(summary.frame.values, summary["r_global_tied_rank"].values, strict=True):
+        groups.setdefault(r, []).append(str(f))
+    ties = [" and ".join(g) for g in groups.values() if len(g) > 1]
+    sentence = "; ".join(text) + "."
+    if ties:
+        sentence += f" R_global does not separate {'; '.join(ties)} (within one SEM: tied ranks)."
+    zero = [str(sc) for sc in summary.scenario.values
+            if np.all(summary["r_scenario"].sel(scenario=sc).values == 0)]  # fmt: skip
+    if zero:
+        sentence += (
+            f" Every frame scores 0 in the {', '.join(zero)} scenario"
+            f"{'s' if len(zero) > 1 else ''}: it adds nothing to R_global and cannot rank them."
+        )
+    return sentence
+
+
+def learning_figure(learn):
+    """Fig. 3: learning curves of every frame, one panel per scenario x representation."""
     import matplotlib.pyplot as plt
 
-    from infocontrol.plotting import plot_control_vs_learning, plot_learning_curves
+    from infocontrol.plotting import plot_learning_curves
 
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
     scen, reps = list(learn.scenario.values), list(learn.representation.values)
     fig, axes = plt.subplots(
-        len(reps), len(scen), figsize=(4.2 * len(scen), 3.4 * len(reps)), squeeze=False, sharey=True
-    )
+        len(reps), len(scen), figsize=(4.2 * len(scen), 3.2 * len(reps) + 0.9), squeeze=False,
+        sharey=True, layout="constrained",
+    )  # fmt: skip
     for i, rep in enumerate(reps):
         for j, sc in enumerate(scen):
-            sub = learn.sel(scenario=sc, representation=rep)
-            ax = plot_learning_curves(sub, by="frame", ax=axes[i, j])
+            ax = plot_learning_curves(learn.sel(scenario=sc, representation=rep), by="frame",
+                                      ax=axes[i, j])  # fmt: skip
+            ax.get_legend().remove()  # one legend for all panels, outside them
             ax.set_title(f"{sc}, {rep.upper()}")
-            ax.set_ylabel("<R>")
-            if (i, j) != (0, 0):
-                ax.get_legend().remove()
-    fig.tight_layout()
-    paths.append(out / "learning_curves.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+            ax.set_ylabel("<R>: mean greedy return" if j == 0 else "")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncol=len(labels), fontsize="small")
+    return fig
+
+
+def control_figure(summary):
+    """M of each estimate against R_global, with the rank correlations in the titles."""
+    import matplotlib.pyplot as plt
+
+    from infocontrol.plotting import plot_control_vs_learning
 
     est = list(summary.estimate.values)
     ncols = min(3, len(est))
     nrows = -(-len(est) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.8 * nrows), squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4.6 * ncols, 3.8 * nrows), squeeze=False,
+                             layout="constrained")  # fmt: skip
     for ax in axes.flat[len(est) :]:
         ax.set_visible(False)
     for k, e in enumerate(est):
@@ -773,10 +862,23 @@ def write_figures(out: Path, mi, learn, summary, *, domain_figures: bool = True)
         )
         ax.set_title(f"{e}: rho = {float(s.spearman):.2f}, tau = {float(s.kendall):.2f}")
         ax.set_ylabel("R_global")
-    fig.tight_layout()
-    paths.append(out / "mi_vs_rglobal.png")
-    fig.savefig(paths[-1], dpi=110)
-    plt.close(fig)
+    fig.get_layout_engine().set(h_pad=0.1)  # clear air between a title and the row above
+    return fig
+
+
+def write_figures(out: Path, mi, learn, summary, *, domain_figures: bool = True) -> list:
+    """Fig. 3 (learning curves per scenario x representation), M against R_global, and (with
+    ``domain_figures``) the world and the frames (Figs. 1 and 2)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = [out / "learning_curves.png", out / "mi_vs_rglobal.png"]
+    for path, fig in zip(paths, (learning_figure(learn), control_figure(summary)), strict=True):
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
 
     if not domain_figures:
         return paths
@@ -815,40 +917,34 @@ def _executor(cfg: Config, stack):
     return None  # run_units' default: a local process pool over all cores (or cfg.jobs)
 
 
-def _log_invocation(cfg, out, n_units, n_before, n_after, wall, status):
-    """Append one JSON line about this invocation to ``out/runs.jsonl``."""
+def _executor_name(cfg: Config) -> str:
     if cfg.dask:
-        executor = f"dask {cfg.dask}"
-    elif cfg.dask_local:
-        executor = f"dask-local {cfg.dask_local}"
+        return f"dask {cfg.dask}"
+    if cfg.dask_local:
+        return f"dask-local {cfg.dask_local}"
+    return "serial" if cfg.jobs == 1 else f"process pool ({cfg.jobs or 'all'} cores)"
+
+
+def _work(cfg: Config, unit: dict, ds: xr.Dataset) -> tuple[float, float]:
+    """(environment steps, compute seconds) of one finished unit."""
+    if unit["kind"] == "learn":
+        steps = cfg.learn_steps + float(ds["mean_episode_length"].sum()) * cfg.eval_episodes
     else:
-        executor = "serial" if cfg.jobs == 1 else f"process pool ({cfg.jobs or 'all'} cores)"
-    record = {
-        "finished_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-        "scale": cfg.scale,
-        "seed": cfg.seed,
-        "only": cfg.only,
-        "executor": executor,
-        "status": status,
-        "wall_seconds": round(wall, 1),
-        "units": n_units,
-        "units_stored_before": n_before,
-        "units_stored_after": n_after,
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "runs.jsonl", "a") as fh:
-        fh.write(json.dumps(record, sort_keys=True) + "\n")
+        steps = cfg.mi_transitions * ds.sizes["frame"]
+    return steps, float(ds["seconds"].sum())
 
 
 def run(cfg: Config, *, command: str = "") -> dict:
     """Run (or resume) the whole grid and write every output into ``cfg.out``.
 
     Returns a dict with the datasets ``mi``, ``learning``, ``summary``, the markdown ``table``,
-    and ``wall_time`` / ``env_steps`` of this invocation.
+    the number of ``units``, and what this invocation did: units ``reused`` from the store and
+    ``computed``, their ``env_steps`` and ``compute_seconds``, and its ``wall_time``.
     """
     from contextlib import ExitStack
 
-    from infocontrol._parallel import run_units
+    from infocontrol._longrun import RunLog
+    from infocontrol._parallel import RunReport, run_units
     from infocontrol.results import UnitStore
 
     module = sys.modules[run_unit.__module__]
@@ -858,43 +954,66 @@ def run(cfg: Config, *, command: str = "") -> dict:
         cloudpickle.register_pickle_by_value(module)
     out = Path(cfg.out)
     store = UnitStore(out / "units")
+    store.check_writable("out")
     store.clean_temporary()
     units = build_units(cfg)
     selected = [u for u in units if not cfg.only or (u["kind"] == "learn") == (cfg.only == "learn")]
-    n_done = sum(u in store for u in units)
+
+    def n_verified():  # units that load and verify: a damaged file is not "stored"
+        return sum(store.check(u) == "ok" for u in units)
+
+    n_done = n_verified()
     if cfg.progress:
         print(
             f"{len(units)} units ({n_done} already in {store.directory}), "
             f"seed {cfg.seed}, scale {cfg.scale}",
             file=sys.stderr,
         )
+    report = RunReport()
+    # One line in runs.jsonl however this ends (finished, Ctrl-C, SIGTERM, an error): a grid
+    # run in resumed parts is timed by the sum of its invocations. Only SIGKILL goes unrecorded.
+    log = RunLog(
+        out / "runs.jsonl",
+        scale=cfg.scale,
+        seed=cfg.seed,
+        only=cfg.only,
+        executor=_executor_name(cfg),
+        units=len(units),
+        units_stored_before=n_done,
+        units_stored_after=n_verified,
+        units_computed=lambda: report.computed,
+        units_quarantined=lambda: len(report.quarantined),
+    )
     t0 = time.perf_counter()
-    status = "interrupted"
-    try:
-        with ExitStack() as stack:
-            executor = _executor(cfg, stack)
-            results = run_units(
-                run_unit,
-                selected,
-                store=store,
-                executor=executor,
-                n_jobs=cfg.jobs or None,
-                progress=cfg.progress,
-                desc="units",
-            )
-        status = "finished"
-    finally:
-        # Even an interrupted invocation records its wall time: a grid run in resumed parts
-        # is timed by the sum of its invocations (SIGKILL aside, which nothing can record).
-        wall = time.perf_counter() - t0
-        n_stored = sum(u in store for u in units)
-        _log_invocation(cfg, out, len(units), n_done, n_stored, wall, status)
+    with log, ExitStack() as stack:
+        results = run_units(
+            run_unit,
+            selected,
+            store=store,
+            executor=_executor(cfg, stack),
+            n_jobs=cfg.jobs or None,
+            progress=cfg.progress,
+            desc="units",
+            report=report,
+        )
+    wall = time.perf_counter() - t0
+    steps, compute = (
+        np.sum([_work(cfg, selected[i], results[i]) for i in report.computed_indices], axis=0)
+        if report.computed
+        else (0.0, 0.0)
+    )
+    done = dict(
+        units=len(units),
+        reused=report.reused,
+        computed=report.computed,
+        wall_time=wall,
+        env_steps=float(steps),
+        compute_seconds=float(compute),
+    )
     if len(selected) < len(units):
-        missing = len(units) - n_stored
+        missing = len(units) - n_verified()
         if missing:
-            return dict(
-                partial=True, units=len(units), missing=missing, wall_time=wall, reused=n_done
-            )
+            return dict(partial=True, missing=missing, **done)
         results = [store.load(u) for u in units]
     mi, learn = assemble(cfg, units, results)
     summary = summarize(cfg, mi, learn)
@@ -904,31 +1023,7 @@ def run(cfg: Config, *, command: str = "") -> dict:
     table = table1_markdown(summary, command=command)
     (out / "table1.md").write_text(table)
     write_figures(out, mi, learn, summary)
-    eval_steps = float((learn["mean_episode_length"] * cfg.eval_episodes).sum())
-    steps = (
-        cfg.mi_runs * len(cfg.frames) * cfg.mi_transitions
-        + eval_steps
-        + (
-            cfg.learn_runs
-            * len(cfg.frames)
-            * len(cfg.scenarios)
-            * len(cfg.representations)
-            * cfg.learn_steps
-        )
-    )
-    compute = float(mi["seconds"].sum()) + float(learn["seconds"].sum())
-    return dict(
-        partial=False,
-        mi=mi,
-        learning=learn,
-        summary=summary,
-        table=table,
-        wall_time=wall,
-        env_steps=steps,
-        compute_seconds=compute,
-        units=len(units),
-        reused=n_done,
-    )
+    return dict(partial=False, mi=mi, learning=learn, summary=summary, table=table, **done)
 
 
 def _field_docs() -> dict:
@@ -948,10 +1043,37 @@ def _field_docs() -> dict:
     return docs
 
 
+# Options with a fixed set of values: argparse lists them in --help and rejects others.
+CHOICES = {
+    "frames": tuple(FRAMES),
+    "scenarios": SCENARIOS,
+    "representations": REPRESENTATION_IDS,
+    "mi_scenario": SCENARIOS,
+    "tessellation": ("per_run", "shared"),
+    "only": ("", "mi", "learn"),
+}
+
+
+def _out_directory(text: str) -> str:
+    """--out: a directory that exists and is writable, or that can be created (checked now,
+    nothing is made: a bad --out is a usage error before any work)."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text} names a file, not a directory")
+    existing = next(p for p in (path.absolute(), *path.absolute().parents) if p.exists())
+    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{existing} is not a writable directory")
+    return text
+
+
 def parse_args(argv=None) -> Config:
-    """Command line -> Config: ``--scale`` picks the preset, every field can be overridden."""
+    """Command line -> Config: ``--scale`` picks the preset, every field can be overridden.
+
+    Every bad value (an unknown frame, ``--jobs -3``, an ``--out`` that names a file) is a
+    usage error (exit 2, one line) before anything runs or any file is made.
+    """
     doc = _field_docs()
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog=Path(__file__).name, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--scale", choices=tuple(PRESETS), default="quick", help="preset of every default below"
     )
@@ -962,23 +1084,32 @@ def parse_args(argv=None) -> Config:
         value = getattr(defaults, f.name)
         flag = "--" + f.name.replace("_", "-")
         help_ = f"{doc.get(f.name, '')} (quick: {value!r})"
+        kw = dict(default=None, help=help_, choices=CHOICES.get(f.name))
         if isinstance(value, bool):
-            parser.add_argument(
-                flag, action=argparse.BooleanOptionalAction, default=None, help=help_
-            )
+            kw.pop("choices")
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, **kw)
         elif isinstance(value, tuple):
             kind = type(value[0]) if value else str
-            parser.add_argument(
-                flag, nargs="+", type=kind, default=None, metavar=f.name.upper(), help=help_
-            )
+            parser.add_argument(flag, nargs="+", type=kind, metavar=f.name.upper(), **kw)
+        elif f.name == "out":
+            parser.add_argument(flag, type=_out_directory, **kw)
         else:
-            parser.add_argument(flag, type=type(value), default=None, help=help_)
+            parser.add_argument(flag, type=type(value), **kw)
     args = vars(parser.parse_args(argv))
     scale = args.pop("scale")
     overrides = {
         k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None
     }
-    return make_config(scale, **overrides)
+    try:
+        cfg = make_config(scale, **overrides)
+    except (TypeError, ValueError) as exc:  # e.g. --jobs -3, --frames world world
+        parser.error(str(exc))
+    if "out" not in overrides:  # the preset's --out
+        try:
+            _out_directory(cfg.out)
+        except argparse.ArgumentTypeError as exc:
+            parser.error(f"argument --out: {exc}")
+    return cfg
 
 
 def main(argv=None) -> int:
@@ -987,19 +1118,22 @@ def main(argv=None) -> int:
         sys.argv[1:] if argv is None else argv
     )
     res = run(cfg, command=command.strip())
+    # What this invocation did, not what the stored units once took.
+    did = f"{res['computed']} computed in this run, {res['reused']} reused from {cfg.out}/units"
+    if res["computed"]:
+        rate = res["env_steps"] / res["compute_seconds"] if res["compute_seconds"] else 0.0
+        did += (
+            f"; this run: {res['env_steps']:.3g} environment steps, "
+            f"{rate:,.0f} steps per core-second"
+        )
     if res["partial"]:
         print(
-            f"{res['units'] - res['missing']} of {res['units']} units done in {cfg.out}/units "
-            f"({res['wall_time']:.0f} s); run again without --only to finish and write the table."
+            f"{res['units'] - res['missing']} of {res['units']} units done ({did}; "
+            f"{res['wall_time']:.0f} s); run again without --only to finish and write the table."
         )
         return 0
     print(res["table"])
-    rate = res["env_steps"] / res["compute_seconds"] if res["compute_seconds"] else float("nan")
-    print(
-        f"{res['units']} units ({res['reused']} reused) in {res['wall_time']:.1f} s wall; "
-        f"{res['env_steps']:.3g} environment steps, {rate:,.0f} steps per core-second. "
-        f"Outputs in {cfg.out}/"
-    )
+    print(f"{res['units']} units ({did}) in {res['wall_time']:.1f} s wall. Outputs in {cfg.out}/")
     return 0
 
 

@@ -118,27 +118,59 @@ def plot_control_vs_learning(control, learning, *, labels=None, ax=None, **kw):
         raise ValueError(f"'labels' must have one entry per point ({len(c)}); got {len(labels)}.")
     kw = {"fmt": "o", "capsize": 3, **kw}
     ax.errorbar(c[:, 0], r[:, 0], xerr=c[:, 1], yerr=r[:, 1], **kw)
-    # Points that nearly coincide (action sets tied in both measures) would print their labels
-    # on top of each other: from the top down, stack each label below the ones already placed
-    # close to it (top down, so that a shifted label moves away from the higher points).
-    span = np.ptp(c[:, 0]) or 1.0, np.ptp(r[:, 0]) or 1.0
-    placed = []
-    for i in np.argsort(-r[:, 0], kind="stable") if labels is not None else ():
-        near = sum(
-            abs(c[i, 0] - c[j, 0]) < 0.3 * span[0] and abs(r[i, 0] - r[j, 0]) < 0.08 * span[1]
-            for j in placed
-        )
-        placed.append(i)
-        ax.annotate(
-            str(labels[i]),
-            (c[i, 0], r[i, 0]),
-            textcoords="offset points",
-            xytext=(4, 4 - 10 * near),
-            fontsize="small",
-        )
+    if labels is not None:
+        _place_labels(ax, c[:, 0], r[:, 0], [str(label) for label in labels])
     ax.set_xlabel("expected mutual information M [nats]")
     ax.set_ylabel("learning performance")
     return ax
+
+
+def _place_labels(ax, x, y, labels, fontsize="small"):
+    """Annotate points with labels that stay inside the axes and never overlap.
+
+    A label goes right of its point in the left half of the axes and left of it in the right
+    half (so it never runs past the frame); labels are spread vertically at least one line
+    apart and start beyond any point on their line (a thin line then joins a moved label to
+    its point).
+    """
+    from matplotlib.font_manager import FontProperties
+
+    ax.margins(0.1, 0.12)
+    ax.autoscale_view()
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    fx = (np.asarray(x) - x0) / ((x1 - x0) or 1.0)
+    fy = (np.asarray(y) - y0) / ((y1 - y0) or 1.0)
+    size_pt = FontProperties(size=fontsize).get_size_in_points()
+    height_px = max(ax.get_window_extent().height, 1.0)
+    gap = 1.35 * size_pt * ax.figure.dpi / 72 / height_px  # one line, in axes fraction
+    ty = fy.copy()
+    right = fx > 0.5
+    # Every label on its own line (left and right labels of a close pair would meet).
+    idx = [int(i) for i in np.argsort(-fy, kind="stable")]
+    for prev, i in zip(idx, idx[1:], strict=False):  # top down: push each below the last
+        ty[i] = min(ty[i], ty[prev] - gap)
+    floor = 0.5 * gap
+    for i in idx[::-1]:  # bottom up: back inside the axes
+        ty[i] = max(ty[i], floor)
+        floor = ty[i] + gap
+    for i, label in enumerate(labels):
+        # Start beyond every point that shares the label's line on its side (a close pair).
+        band = np.abs(fy - ty[i]) < 0.6 * gap  # the point would sit inside the text
+        if right[i]:
+            tx = min(fx[band & (fx <= fx[i]) & (fx > fx[i] - 0.3)], default=fx[i]) - 0.025
+        else:
+            tx = max(fx[band & (fx >= fx[i]) & (fx < fx[i] + 0.3)], default=fx[i]) + 0.025
+        moved = abs(ty[i] - fy[i]) > 0.25 * gap or abs(tx - fx[i]) > 0.03
+        ax.annotate(
+            label,
+            (x[i], y[i]),
+            xytext=(tx, ty[i]),
+            textcoords="axes fraction",
+            ha="right" if right[i] else "left",
+            va="center",
+            fontsize=fontsize,
+            arrowprops=dict(arrowstyle="-", lw=0.5, color="0.5") if moved else None,
+        )
 
 
 def plot_ranking(

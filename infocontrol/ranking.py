@@ -206,3 +206,50 @@ def rank_correlation(
         confidence=confidence,
         n_bootstrap=used,
     )
+
+
+def ranks_within_error(scores, errors):
+    """Ranks (1 = highest score) in which scores within one error bar of each other tie.
+
+    Parameters
+    ----------
+    scores, errors : array_like of shape (n,)
+        A score per item and its standard error (e.g. R_global and its SEM over runs).
+
+    Returns
+    -------
+    ranks : ndarray of float, shape (n,)
+        Average ranks: items of one tie group share the mean of the ranks they span.
+    groups : ndarray of int, shape (n,)
+        Tie group of each item, 0 for the highest group.
+
+    Notes
+    -----
+    Items are sorted by score, and an item ties with the one above it when their scores
+    differ by at most the larger of their two errors (each lies within one SEM of the other);
+    groups chain, so a run of close items forms one group. Unlike a ranking of the means, it
+    does not order items that the runs cannot tell apart; the ranks can go into
+    :func:`rank_correlation` (as scores, negated), whose tau-b handles ties.
+
+    Examples
+    --------
+    >>> ranks, groups = ranks_within_error([94.5, 89.1, 87.2, 20.0], [1.5, 3.6, 1.2, 2.0])
+    >>> ranks.tolist(), groups.tolist()
+    ([1.0, 2.5, 2.5, 4.0], [0, 1, 1, 2])
+    """
+    scores = np.asarray(scores, dtype=float)
+    errors = np.asarray(errors, dtype=float)
+    check_same_length(scores=scores, errors=errors)
+    order = np.argsort(-scores, kind="stable")
+    groups = np.empty(len(scores), dtype=np.int64)
+    group = 0
+    for k, i in enumerate(order):
+        if k:
+            j = order[k - 1]
+            if not abs(scores[j] - scores[i]) <= max(errors[i], errors[j]):
+                group += 1
+        groups[i] = group
+    position = np.empty(len(scores))
+    position[order] = np.arange(1, len(scores) + 1)
+    ranks = np.array([position[groups == g].mean() for g in groups])
+    return ranks, groups

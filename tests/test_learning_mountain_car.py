@@ -57,3 +57,18 @@ def test_mountain_car_example_runs(tmp_path):
     first = module.main(["--quick", "--out", str(out)])
     assert out.stat().st_size > 10_000
     assert 100 < first < 10_000  # three early episodes: long but finished
+
+
+def test_a_quick_run_never_overwrites_the_readme_figure(tmp_path, monkeypatch):
+    # The README's figure is Config.out; a --quick run without --out must write elsewhere.
+    pytest.importorskip("matplotlib")
+    path = Path(__file__).parents[1] / "examples" / "mountain_car.py"
+    spec = importlib.util.spec_from_file_location("mountain_car_example", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    readme_figure, quick = tmp_path / "readme" / "mountain_car.png", tmp_path / "quick.png"
+    monkeypatch.setattr(module.Config, "out", readme_figure)
+    monkeypatch.setattr(module, "QUICK_OUT", quick)
+    module.main(["--quick"])
+    assert not readme_figure.exists() and quick.stat().st_size > 10_000

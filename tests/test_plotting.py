@@ -42,13 +42,41 @@ def test_ranking_bars_are_sorted_by_mean():
     assert [t.get_text() for t in ax.get_xticklabels()] == ["high", "low"]
 
 
+def _label_boxes(ax):
+    from matplotlib.text import Text  # an annotation's own box, without its leader line
+
+    ax.figure.canvas.draw()
+    r = ax.figure.canvas.get_renderer()
+    return {t.get_text(): Text.get_window_extent(t, r) for t in ax.texts}
+
+
+def _overlap(a, b):
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
 def test_labels_of_coinciding_points_do_not_overlap():
     control = [(1.0, 0.01), (1.0005, 0.01), (2.0, 0.01)]
     learning = [(100.0, 5.0), (100.5, 5.0), (700.0, 5.0)]
     ax = plot_control_vs_learning(control, learning, labels=["a", "b", "c"])
-    offsets = {t.get_text(): t.xyann for t in ax.texts}
-    assert offsets["b"] == offsets["c"] == (4, 4)  # the higher of the pair, and a lone point
-    assert offsets["a"][1] < offsets["b"][1]  # the lower of the tied pair is stacked below
+    boxes = _label_boxes(ax)
+    assert not _overlap(boxes["a"], boxes["b"])
+    assert boxes["a"].y1 <= boxes["b"].y0  # the lower of the tied pair is stacked below
+
+
+def test_long_labels_stay_inside_the_axes_and_apart():
+    # The paper-scale plug-in panel: two close pairs, one of them at the right edge.
+    control = [(1.5477, 0.0025), (1.5519, 0.0027), (1.5870, 0.0025), (1.5506, 0.0026),
+               (1.6126, 0.0016), (1.6074, 0.0021)]  # fmt: skip
+    learning = [(724.1, 1.6), (716.1, 4.9), (429.3, 7.3), (94.5, 1.5), (89.1, 3.6), (87.2, 1.2)]
+    names = ["goal_hook_fixpoint", "disc_hook_goal", "disc_hook_fixpoint", "world",
+             "centroid_fixpoint", "fixpoint_fixpoint"]  # fmt: skip
+    _, ax = plt.subplots(figsize=(4.6, 3.8))
+    plot_control_vs_learning(control, learning, labels=names, ax=ax)
+    boxes = list(_label_boxes(ax).values())
+    frame = ax.get_window_extent()
+    for i, box in enumerate(boxes):
+        assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 <= frame.y1
+        assert not any(_overlap(box, other) for other in boxes[i + 1 :])
 
 
 def test_control_vs_learning_rejects_mismatched_input():

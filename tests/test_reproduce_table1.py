@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +116,7 @@ def test_smoke_scale_numbers_are_consistent(smoke):
         i = list(summary.frame.values).index(f)
         assert f"{summary.r_global.values[i]:.2f} ± " in table
         assert re.search(rf"\| {f} \(2[a-f]\) \|", table)
-    assert "| paper (plug-in) | 0.714 | 0.600 |" in table
+    assert "| paper (plug-in) | 0.714 | 0.600 | 0.136 |" in table
 
 
 def test_changed_config_never_reuses_stale_units(tmp_path):
@@ -287,4 +288,189 @@ def test_an_interrupted_invocation_still_records_its_wall_time(tmp_path, monkeyp
     with pytest.raises(KeyboardInterrupt):
         rt.run(rt.make_config("smoke", out=str(tmp_path), jobs=1, **MICRO))
     (record,) = [json.loads(line) for line in (tmp_path / "runs.jsonl").read_text().splitlines()]
-    assert record["status"] == "interrupted" and record["units_stored_after"] == 0
+    assert record["status"] == "interrupted (SIGINT)" and record["units_stored_after"] == 0
+
+
+MICRO_ARGS = ["--scale", "smoke", "--jobs", "1", "--no-progress", "--scenarios", "single",
+              "--representations", "fsr", "--mi-runs", "2", "--mi-transitions", "600",
+              "--mi-cells", "20", "--learn-runs", "2", "--learn-steps", "200",
+              "--n-checkpoints", "2", "--eval-episodes", "1"]  # fmt: skip
+
+
+def test_runs_log_counts_only_units_that_verify(tmp_path):
+    cfg = rt.make_config("smoke", out=str(tmp_path), jobs=1, **MICRO)
+    first = rt.run(cfg)
+    total = first["units"]
+    victim = sorted((tmp_path / "units").glob("[!.]*.nc"))[3]
+    victim.write_bytes(victim.read_bytes()[:200])  # truncated: still a file, not a unit
+    with pytest.warns(UserWarning, match="1 stored unit"):
+        again = rt.run(cfg)
+    assert (again["computed"], again["reused"]) == (1, total - 1)
+    log = [json.loads(line) for line in (tmp_path / "runs.jsonl").read_text().splitlines()]
+    assert [(r["units_stored_before"], r["units_stored_after"]) for r in log] == [
+        (0, total), (total - 1, total),
+    ]  # fmt: skip
+    assert [r["units_computed"] for r in log] == [total, 1]
+    assert [r["units_quarantined"] for r in log] == [0, 1]
+
+
+def test_a_rerun_prints_what_it_did_not_what_the_stored_units_took(tmp_path, capsys):
+    args = [*MICRO_ARGS, "--out", str(tmp_path)]
+    assert rt.main(args) == 0
+    first = capsys.readouterr().out.strip().splitlines()[-1]
+    total = len(rt.build_units(rt.parse_args(args)))
+    assert f"{total} computed in this run, 0 reused" in first and "steps per core-second" in first
+    assert rt.main(args) == 0
+    again = capsys.readouterr().out.strip().splitlines()[-1]
+    assert f"0 computed in this run, {total} reused" in again
+    assert "environment steps" not in again and "per core-second" not in again
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [["--frames", "nope"], ["--frames", "world", "world"], ["--scenarios", "everything"],
+     ["--tessellation", "foo"], ["--only", "table"], ["--estimates", "plugin+bogus"],
+     ["--jobs", "-3"], ["--mi-runs", "0"], ["--out", "A_FILE"], ["--out", "A_FILE/sub"],
+     ["--lam", "1.5"], ["--rbf-resolution", "8", "2"]],
+)  # fmt: skip
+def test_bad_command_line_values_are_usage_errors_before_any_work(tmp_path, capsys, bad):
+    (tmp_path / "A_FILE").write_text("not a directory")
+    bad = [str(tmp_path / b) if b.startswith("A_FILE") else b for b in bad]
+    out = tmp_path / "out"
+    args = [*MICRO_ARGS, *(["--out", str(out)] if "--out" not in bad else []), *bad]
+    with pytest.raises(SystemExit) as exc:
+        rt.main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[0].startswith("usage:") and err[-1].startswith("reproduce_table1.py: error: ")
+    assert len(err[-1]) < 300 and "Traceback" not in "\n".join(err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["A_FILE"]  # nothing made
+
+
+def test_jobs_means_what_help_says():
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    text = subprocess.run([sys.executable, str(SCRIPT), "--help"], capture_output=True,
+                          text=True, env=env).stdout  # fmt: skip
+    assert "0 means all cores, 1 runs serially" in " ".join(text.split())
+    import infocontrol._parallel as par
+
+    cfg = rt.make_config("smoke", jobs=0)
+    with ExitStack() as stack:
+        assert rt._executor(cfg, stack) is None  # the default pool ...
+    pool, owned = par.resolve_executor(None, n_jobs=cfg.jobs or None)
+    try:
+        assert owned and pool._max_workers == os.cpu_count()  # ... over all cores
+    finally:
+        pool.shutdown()
+    proc = subprocess.run([sys.executable, str(SCRIPT), "--jobs", "-3"], capture_output=True,
+                          text=True, env=env)  # fmt: skip
+    assert proc.returncode == 2 and "'jobs'" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def _summary(r_mean, r_sem, m, zero_scenario=True):
+    """A summary from synthetic units: R_global of each frame near r_mean +- r_sem (two runs)."""
+    frames = list(rt.FRAMES)
+    cfg = rt.make_config("smoke", **{**MICRO, "scenarios": ("single", "mediated")})
+    runs = np.array([np.asarray(r_mean) - np.asarray(r_sem), np.asarray(r_mean) + r_sem])
+    # <R> per checkpoint: R_global of a run spread over 2 checkpoints of the 'single' scenario.
+    ret = np.zeros((6, 2, 1, 2, 3))
+    ret[:, 0, 0, :, 1:] = runs.T[:, :, None] / 2
+    if not zero_scenario:
+        ret[:, 1, 0, :, 1:] = 1.0
+    learn = xr.Dataset(
+        {"mean_return": (("frame", "scenario", "representation", "run", "checkpoint"), ret)},
+        coords={"frame": frames, "scenario": ["single", "mediated"], "representation": ["fsr"]},
+    )
+    est = list(cfg.estimates)
+    M = np.broadcast_to(np.asarray(m, dtype=float)[None, :, None], (2, 6, len(est))).copy()
+    M[1] += 1e-3 * np.arange(len(est))
+    mi = xr.Dataset(
+        {
+            "expected_mutual_information": (("run", "frame", "estimate"), M),
+            "mean_samples_per_state": (("run", "frame"), np.full((2, 6), 20.0)),
+            "mean_samples_per_state_action": (("run", "frame"), np.full((2, 6), 1.2)),
+            "empty_cell_fraction": (("run", "frame"), np.zeros((2, 6))),
+        },
+        coords={"frame": frames, "estimate": est},
+        attrs={"config": json.dumps(rt.science(cfg))},
+    )
+    return rt.summarize(cfg, mi, learn, n_bootstrap=0)
+
+
+def test_table_shows_ties_within_one_sem_and_a_reading_made_from_the_numbers():
+    r = [700.0, 695.0, 400.0, 100.0, 97.0, 50.0]
+    sem = np.array([8.0, 8.0, 5.0, 5.0, 5.0, 5.0])  # two runs at r -+ sem: SEM = sem
+    summary = _summary(r, sem, [1.0, 1.1, 1.2, 1.3, 1.4, 1.5])
+    np.testing.assert_allclose(summary["r_global_sem"], sem)
+    tied = summary["r_global_tied_rank"].values
+    assert tied.tolist() == [1.5, 1.5, 3.0, 4.5, 4.5, 6.0]
+    table = rt.table1_markdown(summary)
+    assert table.count("| 1-2 (tie) |") == 2 and table.count("| 4-5 (tie) |") == 2
+    # The correlations against the tied ranks are rank_correlation's, printed in the table.
+    import infocontrol as ic
+
+    rc = ic.rank_correlation(summary["mutual_information"].sel(estimate="plugin"), -tied,
+                             n_bootstrap=0)  # fmt: skip
+    assert float(summary["spearman_tied"].sel(estimate="plugin")) == pytest.approx(rc.spearman)
+    assert f"| {rc.spearman:.3f} | {rc.kendall:.3f} | {rc.p_value:.3f} |" in table
+    # M rises as R_global falls: the reading says so, with the numbers of the table.
+    rho = float(summary["spearman"].sel(estimate="plugin"))
+    assert f"M runs against R_global's ranking (Spearman rho = {rho:.2f}" in table
+    assert "does not separate world and centroid_fixpoint" in table  # rt.FRAMES order
+    assert "Every frame scores 0 in the mediated scenario" in table
+    flipped = rt.table1_markdown(_summary(r, np.full(6, 0.1), [1.5, 1.4, 1.3, 1.2, 1.1, 1.0],
+                                          zero_scenario=False))  # fmt: skip
+    assert "M agrees with R_global's ranking (Spearman rho = 1.00" in flipped
+    assert "(tie)" not in flipped and "scores 0" not in flipped
+
+
+def _overlaps(a, b):
+    return a.x0 < b.x1 and b.x0 < a.x1 and a.y0 < b.y1 and b.y0 < a.y1
+
+
+def test_figures_keep_labels_legends_and_titles_clear():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.text import Text  # an annotation's own box, without its leader line
+
+    sys.path.insert(0, str(ROOT / "examples"))
+    import draw_domain
+
+    paper = ROOT / "paper" / "results" / "paper"
+    summary = xr.load_dataset(paper / "table1.nc")
+    learn = xr.load_dataset(paper / "learning_curves.nc")
+    figures = {
+        "mi_vs_rglobal": rt.control_figure(summary),
+        "learning_curves": rt.learning_figure(learn),
+        "world": draw_domain.world_figure(),
+        "frames": draw_domain.frames_figure(),
+    }
+    try:
+        for name, fig in figures.items():
+            fig.canvas.draw()
+            r = fig.canvas.get_renderer()
+            axes = [ax for ax in fig.axes if ax.get_visible()]
+            titles = [ax.title.get_window_extent(r) for ax in axes]
+            if fig._suptitle is not None:
+                titles.append(fig._suptitle.get_window_extent(r))
+            frames = [ax.get_window_extent(r) for ax in axes]
+            for i, t in enumerate(titles):  # titles touch neither each other nor any panel
+                assert not any(_overlaps(t, u) for u in titles[i + 1 :]), name
+                assert not any(_overlaps(t, f) for f in frames), name
+            for ax, frame in zip(axes, frames, strict=True):
+                assert ax.get_legend() is None, f"{name}: a legend inside a panel"
+                labels = [Text.get_window_extent(t, r) for t in ax.texts if t.get_text()]
+                for i, box in enumerate(labels):  # point labels inside, and apart
+                    assert frame.x0 <= box.x0 and box.x1 <= frame.x1, name
+                    assert frame.y0 <= box.y0 and box.y1 <= frame.y1, name
+                    assert not any(_overlaps(box, other) for other in labels[i + 1 :]), name
+            for legend in fig.legends:  # a figure legend sits outside every panel
+                box = legend.get_window_extent(r)
+                assert not any(_overlaps(box, f) for f in frames), name
+        ylabel = figures["learning_curves"].axes[0].get_ylabel()
+        assert "<R>" in ylabel and "mean greedy return" in ylabel
+    finally:
+        for fig in figures.values():
+            plt.close(fig)
