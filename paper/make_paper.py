@@ -57,7 +57,7 @@ def load_grid(results: Path):
     cfg = rt.make_config(scale, out=str(results))
     store = UnitStore(results / "units")
     units = rt.build_units(cfg)
-    done = [u for u in units if u in store]
+    done = [u for u in units if store.check(u) == "ok"]  # stored and verified
     mi_per_run = 1 if cfg.tessellation == "shared" else len(cfg.frames)
     per_run = {
         "mi": mi_per_run,

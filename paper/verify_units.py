@@ -5,7 +5,7 @@
 Each selected unit is run again from its configuration alone (``run_unit`` of
 ``examples/reproduce_table1.py``, in this process) and compared with the unit stored under
 ``paper/results/<scale>/units`` (committed for the paper scale); every variable but the timings
-must be identical. Use it after
+must be identical, and the stored file must match its digest. Use it after
 changing a kernel that should not change results (a faster algorithm, threads), or on a new
 machine. MI units take seconds each at the paper scale, learning units minutes. Exits 1 if any
 unit differs or is missing.
@@ -53,8 +53,9 @@ def main(argv=None) -> int:
     bad = 0
     for unit in units:
         name = " ".join(str(unit.get(k)) for k in ("kind", "frame", "scenario", "run") if k in unit)
-        if unit not in store:
-            print(f"{name}: not stored", flush=True)
+        status = store.check(unit)  # the stored bytes against their digest
+        if status != "ok":
+            print(f"{name}: {'not stored' if status == 'missing' else status}", flush=True)
             bad += 1
             continue
         t = time.perf_counter()
