@@ -1117,7 +1117,13 @@ def main(argv=None) -> int:
     command = "python examples/reproduce_table1.py " + " ".join(
         sys.argv[1:] if argv is None else argv
     )
-    res = run(cfg, command=command.strip())
+    try:
+        res = run(cfg, command=command.strip())
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM (Terminated): recorded in runs.jsonl
+        how = "terminated (SIGTERM)" if "SIGTERM" in str(exc) else "interrupted"
+        print(f"{how}; finished units are kept in {cfg.out}/units: run the same command to "
+              "resume.", file=sys.stderr)  # fmt: skip
+        return 143 if "SIGTERM" in str(exc) else 130
     # What this invocation did, not what the stored units once took.
     did = f"{res['computed']} computed in this run, {res['reused']} reused from {cfg.out}/units"
     if res["computed"]:

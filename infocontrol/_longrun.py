@@ -76,8 +76,12 @@ def watch_parent(parent_pid: int) -> None:
 
     A daemon thread polls the parent (twice a second): after SIGKILL of the main process,
     which runs no cleanup, its pool's workers would otherwise finish (or hang in) their units
-    for minutes. Portable (POSIX and Windows), no ctypes.
+    for minutes. Portable (POSIX and Windows), no ctypes. Also restores the default SIGTERM
+    action in the worker.
     """
+    # A forked worker inherits the parent's handler, which would turn terminate() into an
+    # exception the pool reports and survives; a worker must simply die on SIGTERM.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     thread = threading.Thread(
         target=_watch, args=(parent_pid, os.getppid()), daemon=True, name="infocontrol-parent"
     )

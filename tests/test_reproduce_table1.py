@@ -474,3 +474,35 @@ def test_figures_keep_labels_legends_and_titles_clear():
     finally:
         for fig in figures.values():
             plt.close(fig)
+
+
+@pytest.mark.skipif(not Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").exists(),
+                    reason="reads /proc/PID/task/PID/children")  # fmt: skip
+def test_sigterm_is_recorded_and_stops_the_workers(tmp_path):
+    out = tmp_path / "out"
+    # The last value of an option wins: a pool of two, learning units that run long.
+    args = [*MICRO_ARGS, "--jobs", "2", "--learn-steps", "50000", "--out", str(out)]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, str(SCRIPT), *args], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, env=env)  # fmt: skip
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    deadline = time.monotonic() + 180
+    workers = []
+    try:  # wait for the MI units to be stored and the pool to be busy with learning units
+        while len(list((out / "units").glob("[!.]*.nc"))) < 12 or len(workers) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            workers = [int(p) for p in children.read_text().split()]
+            time.sleep(0.1)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=30) == 143
+    finally:
+        proc.kill()
+    deadline = time.monotonic() + 10
+    while any(Path(f"/proc/{p}").exists() for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not [p for p in workers if Path(f"/proc/{p}").exists()], "workers left running"
+    (record,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    assert record["status"] == "terminated (SIGTERM)"
+    assert record["units_stored_after"] >= 12 and record["units_computed"] >= 12
+    assert b"run the same command to resume" in proc.stderr.read()
