@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -1055,14 +1054,13 @@ CHOICES = {
 
 
 def _out_directory(text: str) -> str:
-    """--out: a directory that exists and is writable, or that can be created (checked now,
-    nothing is made: a bad --out is a usage error before any work)."""
-    path = Path(text)
-    if path.exists() and not path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text} names a file, not a directory")
-    existing = next(p for p in (path.absolute(), *path.absolute().parents) if p.exists())
-    if not existing.is_dir() or not os.access(existing, os.W_OK | os.X_OK):
-        raise argparse.ArgumentTypeError(f"{existing} is not a writable directory")
+    """--out: a directory that is writable or can be created there (checked now, nothing is
+    made: a bad --out is a usage error before any work)."""
+    from infocontrol.results import unwritable_reason
+
+    reason = unwritable_reason(text)
+    if reason:
+        raise argparse.ArgumentTypeError(f"{text} {reason}")
     return text
 
 
@@ -1113,6 +1111,8 @@ def parse_args(argv=None) -> Config:
 
 
 def main(argv=None) -> int:
+    from infocontrol.results import StoreWriteError
+
     cfg = parse_args(argv)
     command = "python examples/reproduce_table1.py " + " ".join(
         sys.argv[1:] if argv is None else argv
@@ -1124,6 +1124,9 @@ def main(argv=None) -> int:
         print(f"{how}; finished units are kept in {cfg.out}/units: run the same command to "
               "resume.", file=sys.stderr)  # fmt: skip
         return 143 if "SIGTERM" in str(exc) else 130
+    except StoreWriteError as exc:  # a save failed mid-run: the message says where the unit is
+        print(f"{Path(__file__).name}: error: {exc}", file=sys.stderr)
+        return 1
     # What this invocation did, not what the stored units once took.
     did = f"{res['computed']} computed in this run, {res['reused']} reused from {cfg.out}/units"
     if res["computed"]:

@@ -21,12 +21,9 @@ from tqdm.auto import tqdm
 
 from infocontrol._longrun import raise_on_sigterm, watch_parent
 from infocontrol._validation import check_int
+from infocontrol.exceptions import StoreWarning
 
 __all__ = ["RunReport", "map_units", "resolve_executor", "run_units"]
-
-
-class StoreWarning(UserWarning):
-    """Stored units were damaged (moved to the store's quarantine/ and recomputed)."""
 
 
 def _call_pickled(payload: bytes, unit):

@@ -11,3 +11,8 @@ class NotFittedError(ValueError, AttributeError):
 
 class UndersampledWarning(UserWarning):
     """Emitted when an estimate rests on too few samples per state to be trusted."""
+
+
+class StoreWarning(UserWarning):
+    """Stored units could not be trusted (damaged, legacy, another configuration): they were
+    moved to the store's ``quarantine/`` folder and are computed again."""

@@ -372,7 +372,10 @@ _SHARED_DOC = """
         explicit ``rng``: with ``rng=None`` every call draws new seeds, hence new keys. A
         factory enters the key as the hash of its cloudpickle: a changed function or captured
         value is a new configuration (never a stale result), and a factory whose captured
-        state changes between calls is never found again."""
+        state changes between calls is never found again. Each run is saved with a digest
+        and used only if it verifies; a damaged one is moved to ``quarantine/`` and rerun
+        (see :class:`infocontrol.results.UnitStore`). The directory must be writable:
+        checked before any run starts."""
 
 
 def measure_control(

@@ -165,24 +165,12 @@ class UnitStore:
     def check_writable(self, name: str = "store") -> None:
         """Raise :class:`StoreWriteError` naming ``name`` unless a file can be written here.
 
-        Writes and removes one small temporary file: a read-only directory (or file system)
-        and a full disk are caught before any unit is computed.
+        Writes, syncs and removes one small temporary file: a read-only directory (or file
+        system) and a full disk are caught before any unit is computed.
         """
-        probe = self.directory / f"{_TMP_PREFIX}probe-{uuid.uuid4().hex}"
-        try:
-            with open(probe, "wb") as fh:
-                fh.write(b"\0" * 4096)
-                fh.flush()
-                os.fsync(fh.fileno())
-        except OSError as exc:
-            raise StoreWriteError(
-                f"The '{name}' directory {self.directory} is not writable: {exc.strerror or exc}."
-            ) from exc
-        finally:
-            try:
-                probe.unlink(missing_ok=True)
-            except OSError:
-                pass
+        reason = unwritable_reason(self.directory)
+        if reason:
+            raise StoreWriteError(f"The '{name}' directory {self.directory} {reason}.")
 
     def _read_verified(self, config) -> tuple[str, bytes | None]:
         """('ok', bytes) if the unit's bytes match its digest, else (reason, None)."""
@@ -322,6 +310,30 @@ class UnitStore:
             tmp.unlink(missing_ok=True)
             removed += 1
         return removed
+
+
+def unwritable_reason(directory) -> str:
+    """Why files cannot be written into ``directory`` (or, if it does not exist yet, into the
+    nearest existing folder above it, where it would be created), or '' if they can.
+
+    Probes by writing, syncing and removing a small temporary file, since permission bits say
+    nothing for root, read-only mounts or a full disk. Leaves nothing behind.
+    """
+    path = Path(directory).absolute()
+    if path.exists() and not path.is_dir():
+        return "names a file, not a directory"
+    existing = next(p for p in (path, *path.parents) if p.exists())
+    if not existing.is_dir():
+        return f"cannot be created: {existing} is a file"
+    try:
+        with tempfile.NamedTemporaryFile(dir=existing, prefix=_TMP_PREFIX + "probe-") as fh:
+            fh.write(b"\0" * 4096)
+            fh.flush()
+            os.fsync(fh.fileno())
+    except OSError as exc:
+        where = "is" if existing == path else f"cannot be created ({existing} is)"
+        return f"{where} not writable: {exc.strerror or exc}"
+    return ""
 
 
 def keep_unsaved(config, ds: xr.Dataset) -> Path:

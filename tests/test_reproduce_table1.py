@@ -331,11 +331,19 @@ def test_a_rerun_prints_what_it_did_not_what_the_stored_units_took(tmp_path, cap
     [["--frames", "nope"], ["--frames", "world", "world"], ["--scenarios", "everything"],
      ["--tessellation", "foo"], ["--only", "table"], ["--estimates", "plugin+bogus"],
      ["--jobs", "-3"], ["--mi-runs", "0"], ["--out", "A_FILE"], ["--out", "A_FILE/sub"],
-     ["--lam", "1.5"], ["--rbf-resolution", "8", "2"]],
+     ["--lam", "1.5"], ["--rbf-resolution", "8", "2"], ["--out", "UNWRITABLE/sub"]],
 )  # fmt: skip
 def test_bad_command_line_values_are_usage_errors_before_any_work(tmp_path, capsys, bad):
     (tmp_path / "A_FILE").write_text("not a directory")
     bad = [str(tmp_path / b) if b.startswith("A_FILE") else b for b in bad]
+    if "UNWRITABLE/sub" in bad:  # root ignores permission bits; /proc takes no new files
+        if os.geteuid() == 0:
+            unwritable = Path("/proc/self")
+            if not unwritable.is_dir():
+                pytest.skip("no unwritable directory for root here")
+        else:
+            unwritable = tmp_path / "A_FILE"  # a file's "subdirectory" cannot be made either
+        bad = [str(unwritable / "sub") if b == "UNWRITABLE/sub" else b for b in bad]
     out = tmp_path / "out"
     args = [*MICRO_ARGS, *(["--out", str(out)] if "--out" not in bad else []), *bad]
     with pytest.raises(SystemExit) as exc:

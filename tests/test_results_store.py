@@ -139,6 +139,13 @@ def test_an_unwritable_store_is_refused_before_any_unit_runs(tmp_path):
     (tmp_path / "a_file").write_text("")
     with pytest.raises(StoreWriteError, match="names a file"):
         UnitStore(tmp_path / "a_file")
+    # Checked without creating anything: the nearest existing folder is probed.
+    assert infocontrol.results.unwritable_reason(tmp_path / "new" / "store") == ""
+    assert "not writable" in infocontrol.results.unwritable_reason(store / "sub")
+    assert "is a file" in infocontrol.results.unwritable_reason(tmp_path / "a_file" / "sub")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"] + (
+        ["read_only"] if store.parent == tmp_path else []
+    )
 
 
 def test_a_failed_save_mid_run_stops_and_keeps_the_computed_unit(tmp_path, monkeypatch):
