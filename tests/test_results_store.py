@@ -244,3 +244,34 @@ def test_signals_stop_the_workers_and_all_but_sigkill_are_recorded(tmp_path, sig
     (record,) = [json.loads(line) for line in log.read_text().splitlines()]
     expected = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted (SIGINT)"
     assert record["status"] == expected and record["units"] == 2
+
+
+_WRITER = textwrap.dedent(
+    """
+    import sys, warnings
+    import xarray as xr
+    from infocontrol._parallel import run_units
+
+    def unit(config):
+        return xr.Dataset({"value": ((), float(config["i"]) ** 2)})
+
+    warnings.simplefilter("ignore")  # a unit caught mid-save by the other run is recomputed
+    results = run_units(unit, [{"i": i} for i in range(40)], store=sys.argv[1],
+                        executor="serial", progress=False)
+    assert [float(r["value"]) for r in results] == [float(i * i) for i in range(40)]
+    """
+)
+
+
+def test_two_runs_into_one_store_at_once_leave_every_unit_verified(tmp_path):
+    script = tmp_path / "writer.py"
+    script.write_text(_WRITER)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    procs = [subprocess.Popen([sys.executable, str(script), str(tmp_path / "units")], env=env,
+                              stderr=subprocess.PIPE) for _ in range(2)]  # fmt: skip
+    for proc in procs:
+        assert proc.wait(timeout=120) == 0, proc.stderr.read().decode()
+    store = UnitStore(tmp_path / "units")
+    assert [store.check({"i": i}) for i in range(40)] == ["ok"] * 40
+    assert [float(store.load({"i": i})["value"]) for i in range(40)] == [i * i for i in range(40)]
+    assert not list((tmp_path / "units").glob(".tmp-*"))
