@@ -61,4 +61,9 @@ __all__ += [
     "rank_correlation",
 ]
 
+# --- action sets as wrappers (action_sets.py) --------------------------------------------------
+from infocontrol.action_sets import DiscreteActionSet  # noqa: E402
+
+__all__ += ["DiscreteActionSet"]
+
 # --- learning lives in the subpackage infocontrol.learning ------------------------------------
