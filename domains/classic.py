@@ -53,6 +53,25 @@ def _mountain_car_force(value):
     return value * 0.001
 
 
+def _check_values(values, name: str, owner: str, *, low=None, high=None) -> tuple[float, ...]:
+    """A non-empty table of finite numbers (in [low, high] if given), as a tuple of floats."""
+    bounds = "" if low is None else f" in [{low}, {high}]"
+    out = []
+    for i, value in enumerate(_as_entries(values, owner, name=name)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+            raise TypeError(
+                f"The '{name}' parameter of {owner} must be a sequence of numbers{bounds}; "
+                f"{name}[{i}] is {value!r} of type {type(value).__name__}."
+            )
+        if not np.isfinite(value) or (low is not None and not low <= value <= high):
+            raise ValueError(
+                f"The '{name}' parameter of {owner} must be a sequence of finite numbers"
+                f"{bounds}; {name}[{i}] is {value!r}."
+            )
+        out.append(float(value))
+    return tuple(out)
+
+
 class ParameterActionSet(DiscreteActionSet):
     """Action ``i`` sets an attribute of the unwrapped environment, then steps one base action.
 
@@ -162,20 +181,7 @@ class ParameterActionSet(DiscreteActionSet):
             setattr(env.unwrapped, key, value)
 
     def _check_actions(self, actions) -> tuple:
-        out = []
-        for i, value in enumerate(_as_entries(actions, type(self).__name__)):
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-                raise TypeError(
-                    f"The 'values' parameter of {type(self).__name__} must hold numbers; "
-                    f"values[{i}] is {value!r} of type {type(value).__name__}."
-                )
-            if not np.isfinite(value):
-                raise ValueError(
-                    f"The 'values' parameter of {type(self).__name__} must hold finite numbers; "
-                    f"values[{i}] is {value!r}."
-                )
-            out.append(float(value))
-        return tuple(out)
+        return _check_values(actions, "values", type(self).__name__)
 
     def _step_base(self, base_action):
         unwrapped = self.env.unwrapped
@@ -216,7 +222,8 @@ class TimeCost(gym.RewardWrapper, gym.utils.RecordConstructorArgs):
         return -1.0
 
 
-def _make(env_id: str, max_episode_steps, owner: str):
+def _make(env_id: str, max_episode_steps, owner: str, noise):
+    check_float(noise, "noise", low=0.0, high=1.0, owner=owner)
     max_episode_steps = check_int(max_episode_steps, "max_episode_steps", low=1, owner=owner)
     return gym.make(env_id, max_episode_steps=max_episode_steps)
 
@@ -263,7 +270,8 @@ def make_cartpole(forces, *, noise=0.0, max_episode_steps=500, name=None) -> Par
     >>> obs.shape
     (4,)
     """
-    env = _make("CartPole-v1", max_episode_steps, "make_cartpole")
+    forces = _check_values(forces, "forces", "make_cartpole")
+    env = _make("CartPole-v1", max_episode_steps, "make_cartpole", noise)
     return ParameterActionSet(
         env, forces, attribute="force_mag", base_action=1, noise=noise, name=name
     )
@@ -311,10 +319,11 @@ def make_acrobot(
     >>> env.action_space, env.action_meaning(1)
     (Discrete(2), 1.0)
     """
+    torques = _check_values(torques, "torques", "make_acrobot")
     torque_noise_max = check_float(
         torque_noise_max, "torque_noise_max", low=0.0, owner="make_acrobot"
     )
-    env = _make("Acrobot-v1", max_episode_steps, "make_acrobot")
+    env = _make("Acrobot-v1", max_episode_steps, "make_acrobot", noise)
     settings = {"torque_noise_max": torque_noise_max} if torque_noise_max > 0 else None
     return ParameterActionSet(
         env,
@@ -367,7 +376,8 @@ def make_mountain_car(forces, *, noise=0.0, max_episode_steps=200, name=None):
     >>> env.action_space
     Discrete(5)
     """
-    env = _make("MountainCar-v0", max_episode_steps, "make_mountain_car")
+    forces = _check_values(forces, "forces", "make_mountain_car")
+    env = _make("MountainCar-v0", max_episode_steps, "make_mountain_car", noise)
     return ParameterActionSet(
         env, forces, attribute="force", base_action=2, encode=_mountain_car_force, noise=noise,
         name=name,
@@ -428,8 +438,10 @@ def make_mountain_car_continuous(
     >>> float(env.step(2)[1])
     -1.0
     """
-    check_option(reward, "reward", ("time", "original"), owner="make_mountain_car_continuous")
-    env = _make("MountainCarContinuous-v0", max_episode_steps, "make_mountain_car_continuous")
+    owner = "make_mountain_car_continuous"
+    forces = _check_values(forces, "forces", owner, low=-1.0, high=1.0)
+    check_option(reward, "reward", ("time", "original"), owner=owner)
+    env = _make("MountainCarContinuous-v0", max_episode_steps, owner, noise)
     if reward == "time":
         env = TimeCost(env)
     return DiscreteActionSet(env, forces, noise=noise, box_noise_std=box_noise_std, name=name)

@@ -255,16 +255,16 @@ class DiscreteActionSet(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
         return obs, reward, terminated, truncated, info
 
 
-def _as_entries(actions, owner: str) -> list:
+def _as_entries(actions, owner: str, name: str = "actions") -> list:
     if isinstance(actions, (str, bytes)) or not hasattr(actions, "__len__"):
         raise TypeError(
-            f"The 'actions' parameter of {owner} must be a non-empty sequence of base actions. "
-            f"Got {actions!r} of type {type(actions).__name__} instead."
+            f"The '{name}' parameter of {owner} must be a non-empty sequence. Got {actions!r} "
+            f"of type {type(actions).__name__} instead."
         )
     entries = list(actions)
     if not entries:
         raise ValueError(
-            f"The 'actions' parameter of {owner} must be a non-empty sequence of base actions. "
-            "Got an empty sequence instead."
+            f"The '{name}' parameter of {owner} must be a non-empty sequence. Got an empty "
+            "sequence instead."
         )
     return entries

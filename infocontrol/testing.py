@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from infocontrol._random import as_generator
-from infocontrol._validation import check_int, check_option
+from infocontrol._validation import check_float, check_int, check_option
 
 __all__ = ["FiniteMDPEnv"]
 
@@ -167,3 +167,314 @@ class FiniteMDPEnv(gym.Env):
         if state_weights == "uniform":
             return float(m.mean())
         return float(self.stationary_distribution(policy) @ m)
+
+
+# --- a gridworld whose move sets give exact control information ---------------------------------
+
+_FOUR = ((-1, 0), (0, 1), (1, 0), (0, -1))  # N, E, S, W as (row, column) steps; north is row - 1
+_DIAGONALS = ((-1, 1), (1, 1), (1, -1), (-1, -1))  # NE, SE, SW, NW
+_STAY = ((0, 0),)
+
+MOVE_SETS = {
+    "4": _FOUR,
+    "8": _FOUR + _DIAGONALS,
+    "4+stay": _FOUR + _STAY,
+    "8+stay": _FOUR + _DIAGONALS + _STAY,
+    "king": _FOUR + _DIAGONALS,
+    "slippery4": _FOUR,
+    "redundant": _FOUR + _FOUR,
+    "4+jump": _FOUR + tuple((2 * dr, 2 * dc) for dr, dc in _FOUR),
+    "knight": ((-2, 1), (-1, 2), (1, 2), (2, 1), (2, -1), (1, -2), (-1, -2), (-2, -1)),
+}
+"""Named move sets of :class:`GridWorldEnv`: name -> (row, column) displacement per action.
+
+``"king"`` is Sutton & Barto's name for the eight king's moves (the same table as ``"8"``);
+``"slippery4"`` is ``"4"`` with ``slip=0.2`` unless ``slip`` is given; ``"redundant"`` repeats
+each of the four moves (8 actions, the control of 4); ``"4+jump"`` adds moves of two cells N, E,
+S or W to the four;
+``"knight"`` makes the chess knight's eight jumps.
+"""
+
+_DEFAULT_SLIP = {"slippery4": 0.2}
+
+
+def _check_cell(cell, name: str, size: int) -> tuple[int, int]:
+    try:
+        row, col = (int(v) for v in cell)
+        ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in cell)
+    except (TypeError, ValueError):
+        ok = False
+    if not ok or not (0 <= row < size and 0 <= col < size):
+        raise ValueError(
+            f"The '{name}' parameter of GridWorldEnv must be a (row, column) pair of ints in "
+            f"[0, {size}). Got {cell!r} instead."
+        )
+    return row, col
+
+
+def _check_moves(moves) -> tuple[str, tuple[tuple[int, int], ...]]:
+    if isinstance(moves, str):
+        check_option(moves, "moves", tuple(MOVE_SETS), owner="GridWorldEnv")
+        return moves, MOVE_SETS[moves]
+    try:
+        table = tuple(tuple(m) for m in moves)
+    except TypeError:
+        table = ()
+    good = bool(table) and all(
+        len(m) == 2
+        and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in m)
+        for m in table
+    )
+    if not good:
+        raise ValueError(
+            "The 'moves' parameter of GridWorldEnv must be one of "
+            f"{', '.join(repr(k) for k in MOVE_SETS)} or a non-empty sequence of (row, column) "
+            f"int displacements. Got {moves!r} instead."
+        )
+    return "custom", tuple((int(dr), int(dc)) for dr, dc in table)
+
+
+class GridWorldEnv(FiniteMDPEnv):
+    """An n x n gridworld with a goal, whose move set is the action set and whose M is exact.
+
+    Parameters
+    ----------
+    size : int, default=5
+        Side of the grid (``size * size`` cells; state ``row * size + column``).
+    moves : str or sequence of (int, int), default="4"
+        A name of :data:`MOVE_SETS` (``"4"``, ``"8"``, ``"4+stay"``, ``"8+stay"``, ``"king"``,
+        ``"slippery4"``, ``"redundant"``, ``"4+jump"``, ``"knight"``) or a list of (row, column)
+        displacements, one per action. A move that would leave the grid leaves the agent where
+        it is (the border is a wall; a diagonal move does not slide along it).
+    slip : float in [0, 1], optional
+        With this probability a uniformly random move of the set (possibly the intended one)
+        executes instead of the intended one. Default 0.2 for ``"slippery4"``, else 0.
+    goal : (int, int), optional
+        The goal cell, ``(size - 1, size - 1)`` by default.
+    start : (int, int) or array_like of shape (size * size,), optional
+        The first cell of every episode, or a distribution over cells (zero at the goal);
+        uniform over the cells other than the goal by default.
+    max_episode_steps : int, optional
+        Truncate episodes after this many steps; ``None`` ends them only at the goal.
+    spacing : float, default=10.0
+        Distance between neighbouring cells in the observation plane.
+
+    Attributes
+    ----------
+    transitions : ndarray of shape (size * size, n_actions, size * size)
+        P(s' | s, a), the goal's row included (the grid's moves; the walk never leaves the goal).
+    positions : ndarray of shape (size * size, 2)
+        The observation of each cell, ``spacing * (row, column)``.
+    moves : tuple of (int, int)
+        The displacement of each action.
+    goal_state : int
+        The goal's state index.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Bad ``size``, ``moves``, ``slip``, ``goal``, ``start`` or ``max_episode_steps`` (the
+        message names the parameter).
+
+    Notes
+    -----
+    Reward -1 at every step, the step that enters the goal included; entering the goal
+    terminates the episode. The return is minus the episode's length, as in MountainCar-v0 and
+    Acrobot-v1: it counts time to the goal whatever the move set, without a discount factor
+    that a +1-at-the-goal reward would need, and move sets that reach the goal in fewer steps
+    score higher.
+
+    The observation is the cell's position in the plane, so a Voronoi tessellation with
+    ``size * size`` cells recovers the states. :meth:`exact_control_information` is what
+    :func:`infocontrol.measure_control` converges to with ``n_cells = size * size``: the walk
+    of :func:`infocontrol.random_walk` resets at every episode end, so the states it visits as
+    a source follow the renewal process "start distribution, walk until the goal (or the time
+    limit), restart" (see :meth:`stationary_distribution`); the goal is never a source.
+
+    In a deterministic move set, M_s = log(number of distinct cells the moves reach from s)
+    under the uniform policy, so M <= log(n_actions) with equality only away from the border;
+    redundant moves add actions but no control; slipping lowers M.
+
+    Examples
+    --------
+    >>> from infocontrol.testing import GridWorldEnv
+    >>> env = GridWorldEnv(4, "8")
+    >>> env.transitions.shape
+    (16, 8, 16)
+    >>> obs, info = env.reset(seed=0)
+    >>> obs, reward, terminated, truncated, info = env.step(2)
+    >>> reward
+    -1.0
+    >>> m4 = GridWorldEnv(4, "4").exact_control_information()
+    >>> m8 = GridWorldEnv(4, "8").exact_control_information()
+    >>> bool(m4 < m8 <= np.log(8)), round(m4, 3)
+    (True, 1.309)
+    """
+
+    def __init__(
+        self,
+        size=5,
+        moves="4",
+        *,
+        slip=None,
+        goal=None,
+        start=None,
+        max_episode_steps=None,
+        spacing=10.0,
+    ):
+        size = check_int(size, "size", low=2, owner="GridWorldEnv")
+        move_set, table = _check_moves(moves)
+        if slip is None:
+            slip = _DEFAULT_SLIP.get(move_set, 0.0)
+        slip = check_float(slip, "slip", low=0.0, high=1.0, owner="GridWorldEnv")
+        spacing = check_float(spacing, "spacing", low=0.0, low_open=True, owner="GridWorldEnv")
+        goal = (size - 1, size - 1) if goal is None else _check_cell(goal, "goal", size)
+        n_states = size * size
+        goal_state = goal[0] * size + goal[1]
+        initial = self._start_distribution(start, size, goal_state)
+
+        targets = np.empty((n_states, len(table)), dtype=np.int64)
+        for r in range(size):
+            for c in range(size):
+                for a, (dr, dc) in enumerate(table):
+                    rr, cc = r + dr, c + dc
+                    inside = 0 <= rr < size and 0 <= cc < size
+                    targets[r * size + c, a] = rr * size + cc if inside else r * size + c
+        intended = np.zeros((n_states, len(table), n_states))
+        np.put_along_axis(intended, targets[..., None], 1.0, axis=2)
+        P = (1.0 - slip) * intended + slip * intended.mean(axis=1, keepdims=True)
+        grid = np.stack(np.meshgrid(np.arange(size), np.arange(size), indexing="ij"), -1)
+        super().__init__(
+            P,
+            spacing * grid.reshape(-1, 2).astype(np.float64),
+            initial=initial,
+            max_episode_steps=max_episode_steps,
+        )
+        self.size, self.move_set, self.moves, self.slip = size, move_set, table, slip
+        self.goal, self.goal_state, self.targets = goal, goal_state, targets
+
+    @staticmethod
+    def _start_distribution(start, size: int, goal_state: int) -> np.ndarray:
+        n_states = size * size
+        if start is None:
+            p = np.full(n_states, 1.0 / (n_states - 1))
+            p[goal_state] = 0.0
+            return p
+        arr = np.asarray(start)
+        if arr.shape == (2,):
+            row, col = _check_cell(start, "start", size)
+            if row * size + col == goal_state:
+                raise ValueError(
+                    "The 'start' parameter of GridWorldEnv must not be the goal cell. Got "
+                    f"{start!r} instead."
+                )
+            p = np.zeros(n_states)
+            p[row * size + col] = 1.0
+            return p
+        p = np.asarray(start, dtype=np.float64) if arr.dtype != object else arr
+        if (
+            p.shape != (n_states,)
+            or not np.all(np.isfinite(p))
+            or np.any(p < 0)
+            or not np.isclose(p.sum(), 1.0)
+            or p[goal_state] != 0
+        ):
+            raise ValueError(
+                "The 'start' parameter of GridWorldEnv must be a (row, column) cell or a "
+                f"probability vector of length {n_states} that is zero at the goal (state "
+                f"{goal_state}). Got {start!r} instead."
+            )
+        return p / p.sum()
+
+    def step(self, action):
+        obs, _, _, truncated, info = super().step(action)
+        terminated = self.state == self.goal_state
+        return obs, -1.0, bool(terminated), bool(truncated and not terminated), info
+
+    def _source_chain(self, policy) -> np.ndarray:
+        """P(s' | s) of the walk with the transitions into the goal cut (they end an episode)."""
+        chain = np.einsum("a,sat->st", self._policy(policy), self.transitions)
+        chain[:, self.goal_state] = 0.0
+        chain[self.goal_state, :] = 0.0
+        return chain
+
+    def _sources(self, chain: np.ndarray) -> np.ndarray:
+        """The states a walk visits as a source with positive probability (a boolean mask)."""
+        reach = self.initial > 0
+        limit = self.n_states if self.max_episode_steps is None else self.max_episode_steps - 1
+        for _ in range(limit):
+            new = reach | ((reach.astype(float) @ chain) > 0)
+            if np.array_equal(new, reach):
+                break
+            reach = new
+        return reach
+
+    def stationary_distribution(self, policy=None) -> np.ndarray:
+        """Long-run fraction of the walk's steps taken from each state (episodes reset).
+
+        By the renewal-reward theorem: the expected visits to each state in one episode
+        (start distribution d0, sub-stochastic chain Q without the transitions into the goal,
+        sum_{t < T} d0 Q^t, or d0 (I - Q)^-1 without a time limit), over the expected episode
+        length. The goal's entry is 0.
+
+        Raises
+        ------
+        ValueError
+            Without ``max_episode_steps``, some state the walk reaches cannot reach the goal
+            (episodes would not end, and the walk's visits would depend on where it is stuck).
+        """
+        chain = self._source_chain(policy)
+        if self.max_episode_steps is None:
+            sources = self._sources(chain)
+            can_finish = np.zeros(self.n_states, dtype=bool)
+            into_goal = np.einsum("a,sat->st", self._policy(policy), self.transitions)
+            can_finish[:] = into_goal[:, self.goal_state] > 0
+            can_finish[self.goal_state] = False
+            for _ in range(self.n_states):
+                new = can_finish | ((chain @ can_finish.astype(float)) > 0)
+                if np.array_equal(new, can_finish):
+                    break
+                can_finish = new
+            stuck = np.flatnonzero(sources & ~can_finish)
+            if stuck.size:
+                raise ValueError(
+                    f"The walk can reach state {int(stuck[0])} (and {stuck.size - 1} more) from "
+                    "which the goal cannot be reached, so its episodes need not end; set "
+                    "'max_episode_steps' or change 'moves', 'goal' or 'start'."
+                )
+            visits = np.linalg.solve(np.eye(self.n_states) - chain.T, self.initial)
+            visits = np.where(sources, np.clip(visits, 0.0, None), 0.0)
+        else:
+            visits = np.zeros(self.n_states)
+            d = self.initial.copy()
+            for _ in range(self.max_episode_steps):
+                visits += d
+                d = d @ chain
+        return visits / visits.sum()
+
+    def exact_control_information(self, policy=None, state_weights="visits") -> float:
+        """Exact expected control information (nats) of the walk that :func:`random_walk` makes.
+
+        Parameters
+        ----------
+        policy : array_like of shape (n_actions,), optional
+            Action probabilities of the walk (the same at every state); uniform by default.
+        state_weights : {"visits", "uniform"}, default="visits"
+            ``"visits"`` weights M_s by the long-run fraction of steps taken from s
+            (:meth:`stationary_distribution`, episode resets included); ``"uniform"`` weights
+            every state the walk visits as a source equally (the goal never is one).
+
+        Returns
+        -------
+        float
+            sum_s w_s M_s, eq. (4) of Fleer & Ritter (2017), in nats.
+        """
+        check_option(state_weights, "state_weights", ("visits", "uniform"), owner="GridWorldEnv")
+        m = self.per_state_control_information(policy)
+        visits = self.stationary_distribution(policy)
+        if state_weights == "uniform":
+            return float(m[visits > 0].mean())
+        return float(visits @ m)
+
+
+__all__ += ["MOVE_SETS", "GridWorldEnv"]

@@ -280,3 +280,46 @@ def sample_mdp(neighbours, P, per_state, rng):
     cdf = np.cumsum(P[s, a], axis=1)
     j = np.minimum((rng.random(s.size)[:, None] > cdf).sum(axis=1), pool - 1)
     return s, a, neighbours[s, j]
+
+
+# --- gridworlds with episode resets (tests/test_gridworld.py) ---------------------------------
+
+
+def gridworld_transitions(size, moves, slip=0.0):
+    """P[s, a, s'] by loops: the intended move with 1 - slip, a uniform move of the set with slip."""
+    n, A = size * size, len(moves)
+
+    def target(s, move):
+        r, c = divmod(s, size)
+        rr, cc = r + move[0], c + move[1]
+        return rr * size + cc if 0 <= rr < size and 0 <= cc < size else s
+
+    P = np.zeros((n, A, n))
+    for s in range(n):
+        for a in range(A):
+            P[s, a, target(s, moves[a])] += 1.0 - slip
+            for b in range(A):
+                P[s, a, target(s, moves[b])] += slip / A
+    return P
+
+
+def reset_chain_visits(P, initial, goal, policy=None):
+    """Visits of a walk that restarts from ``initial`` on entering ``goal``, by power iteration.
+
+    The chain of source states: s -> s' with P_pi(s'|s) for s' != goal, and s -> initial on
+    entering the goal (the goal itself is never a source). Its stationary distribution.
+    """
+    A = P.shape[1]
+    pi = np.full(A, 1.0 / A) if policy is None else np.asarray(policy, float)
+    chain = np.einsum("a,sat->st", pi, P)
+    R = chain.copy()
+    R[:, goal] = 0.0
+    R += np.outer(chain[:, goal], initial)
+    R[goal] = initial
+    d = np.asarray(initial, float).copy()
+    for _ in range(200_000):
+        new = 0.5 * (d + d @ R)  # lazy steps: converges also for periodic chains
+        if np.abs(new - d).max() < 1e-15:
+            break
+        d = new
+    return d / d.sum()
