@@ -221,8 +221,7 @@ def _check_moves(moves) -> tuple[str, tuple[tuple[int, int], ...]]:
     except TypeError:
         table = ()
     good = bool(table) and all(
-        len(m) == 2
-        and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in m)
+        len(m) == 2 and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in m)
         for m in table
     )
     if not good:

@@ -286,7 +286,7 @@ def sample_mdp(neighbours, P, per_state, rng):
 
 
 def gridworld_transitions(size, moves, slip=0.0):
-    """P[s, a, s'] by loops: the intended move with 1 - slip, a uniform move of the set with slip."""
+    """P[s, a, s'] by loops: the intended move w.p. 1 - slip, a uniform one of the set w.p. slip."""
     n, A = size * size, len(moves)
 
     def target(s, move):

@@ -6,9 +6,9 @@ import cloudpickle
 import gymnasium as gym
 import numpy as np
 import pytest
-from tests.gym_check import check_gymnasium_contract
 
 import infocontrol as ic
+from tests.gym_check import check_gymnasium_contract
 
 
 def cartpole(actions=(1, 0, 1), **kw):

@@ -7,11 +7,11 @@ import pickle
 import cloudpickle
 import numpy as np
 import pytest
-from tests.gym_check import check_gymnasium_contract
 
 import infocontrol as ic
 from infocontrol.testing import MOVE_SETS, GridWorldEnv
 from tests import naive
+from tests.gym_check import check_gymnasium_contract
 
 
 def _m(size, moves, **kw):
