@@ -127,6 +127,12 @@ class DiscreteActionSet(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
     noise) and ``base_action`` (what the base environment received). Cost: one table lookup
     (and, with noise, one or two draws) per step. The wrapper pickles with its environment.
 
+    References
+    ----------
+    .. [1] S. Fleer and H. Ritter, "Comparing Action Sets: Mutual Information as a Measure of
+       Control", ICANN 2017, LNCS 10613, pp. 68-75 (their learner executes a random action
+       with probability 0.1 "to make the learned algorithm more stable": ``noise=0.1``).
+
     Examples
     --------
     >>> import gymnasium as gym

@@ -294,6 +294,13 @@ class GridWorldEnv(FiniteMDPEnv):
     under the uniform policy, so M <= log(n_actions) with equality only away from the border;
     redundant moves add actions but no control; slipping lowers M.
 
+    References
+    ----------
+    .. [1] S. Fleer and H. Ritter, "Comparing Action Sets: Mutual Information as a Measure of
+       Control", ICANN 2017, eqs. (1)-(4).
+    .. [2] R. S. Sutton and A. G. Barto, "Reinforcement Learning: An Introduction", 2nd ed.,
+       2018, Example 6.5 and Exercise 6.9 (gridworlds with four and king's moves).
+
     Examples
     --------
     >>> from infocontrol.testing import GridWorldEnv
