@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import infocontrol as ic
-from infocontrol.testing import MOVE_SETS, GridWorldEnv
+from infocontrol.testing import MOVE_SETS, FiniteMDPEnv, GridWorldEnv
 from tests import naive
 from tests.gym_check import check_gymnasium_contract
 
@@ -118,11 +118,15 @@ def test_visit_distribution_is_the_reset_chains_stationary_distribution():
 def test_visit_distribution_matches_the_states_random_walk_visits():
     for kw in ({}, {"max_episode_steps": 5}):
         env = GridWorldEnv(4, "8", **kw)
-        tr = ic.random_walk(env, 40_000, rng=1)
+        tr = ic.random_walk(env, 20_000, rng=1)
         s = np.argmin(((tr.observations[:, None] - env.positions[None]) ** 2).sum(-1), axis=1)
         freq = np.bincount(s, minlength=16) / len(s)
-        np.testing.assert_allclose(freq, env.stationary_distribution(), atol=0.006)
+        np.testing.assert_allclose(freq, env.stationary_distribution(), atol=0.005)
         assert freq[env.goal_state] == 0.0
+        # The walk without resets (the goal's weight spread over the rest) is visibly off.
+        no_resets = FiniteMDPEnv.stationary_distribution(env)
+        no_resets[env.goal_state] = 0.0
+        assert np.abs(freq - no_resets / no_resets.sum()).max() > 0.008
 
 
 def test_per_state_control_is_log_of_the_distinct_cells_reached():
