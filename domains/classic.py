@@ -488,6 +488,7 @@ ACTION_SET_FAMILIES = {
         "strong": {"torques": (-2.0, 0.0, 2.0)},
         "five": {"torques": (-1.0, -0.5, 0.0, 0.5, 1.0)},
         "idle_heavy": {"torques": (-1.0, 0.0, 0.0, 0.0, 1.0)},
+        "redundant": {"torques": (-1.0, -1.0, 0.0, 1.0, 1.0)},
         "noisy": {"torques": (-1.0, 0.0, 1.0), "noise": 0.3},
         "torque_noise": {"torques": (-1.0, 0.0, 1.0), "torque_noise_max": 0.5},
     },

@@ -377,7 +377,10 @@ class GridWorldEnv(FiniteMDPEnv):
             p = np.zeros(n_states)
             p[row * size + col] = 1.0
             return p
-        p = np.asarray(start, dtype=np.float64) if arr.dtype != object else arr
+        try:
+            p = np.asarray(start, dtype=np.float64)
+        except (TypeError, ValueError):
+            p = np.full(1, np.nan)
         if (
             p.shape != (n_states,)
             or not np.all(np.isfinite(p))
@@ -395,7 +398,7 @@ class GridWorldEnv(FiniteMDPEnv):
     def step(self, action):
         obs, _, _, truncated, info = super().step(action)
         terminated = self.state == self.goal_state
-        return obs, -1.0, bool(terminated), bool(truncated and not terminated), info
+        return obs, -1.0, bool(terminated), bool(truncated), info
 
     def _source_chain(self, policy) -> np.ndarray:
         """P(s' | s) of the walk with the transitions into the goal cut (they end an episode)."""

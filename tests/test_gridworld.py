@@ -244,6 +244,8 @@ def test_measure_control_converges_to_the_exact_value(moves, kw, weights):
         ({"start": (2, 2)}, ValueError, "'start' parameter of GridWorldEnv must not be the goal"),
         ({"start": np.full(9, 1 / 9)}, ValueError, "zero at the goal"),
         ({"start": [0.5, 0.5]}, ValueError, "'start' parameter"),
+        ({"start": "centre"}, ValueError, "'start' parameter"),
+        ({"start": [0.5, "x"] + [0.0] * 7}, ValueError, "'start' parameter"),
         ({"start": (1, 5)}, ValueError, "'start' parameter"),
         ({"max_episode_steps": 0}, ValueError, "'max_episode_steps'"),
         ({"spacing": 0.0}, ValueError, "'spacing' parameter of GridWorldEnv"),
