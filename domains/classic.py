@@ -222,12 +222,28 @@ class TimeCost(gym.RewardWrapper, gym.utils.RecordConstructorArgs):
         return -1.0
 
 
+_SHARED_DOC = {
+    "noise": "noise : float in [0, 1], default=0.0\n        Probability of executing a uniformly "
+    "random action of the set instead of the chosen one\n        (see "
+    ":class:`infocontrol.DiscreteActionSet`).",
+    "name": "name : str, optional\n        Label of the action set (the env's ``name``).",
+}
+
+
+def _shared_doc(func):
+    """Fill in the parameters every factory shares, written once."""
+    for key, text in _SHARED_DOC.items():
+        func.__doc__ = func.__doc__.replace("{" + key + "}", text)
+    return func
+
+
 def _make(env_id: str, max_episode_steps, owner: str, noise):
     check_float(noise, "noise", low=0.0, high=1.0, owner=owner)
     max_episode_steps = check_int(max_episode_steps, "max_episode_steps", low=1, owner=owner)
     return gym.make(env_id, max_episode_steps=max_episode_steps)
 
 
+@_shared_doc
 def make_cartpole(forces, *, noise=0.0, max_episode_steps=500, name=None) -> ParameterActionSet:
     """CartPole-v1 with a table of signed forces on the cart.
 
@@ -236,12 +252,10 @@ def make_cartpole(forces, *, noise=0.0, max_episode_steps=500, name=None) -> Par
     forces : sequence of float
         Force of each action in N (positive pushes right); CartPole-v1 is ``(-10.0, 10.0)``.
         A 0 is a no-op, repeated entries are redundant actions.
-    noise : float in [0, 1], default=0.0
-        Probability of executing a uniformly random action of the set instead of the chosen one.
+    {noise}
     max_episode_steps : int, default=500
         Time limit (CartPole-v1's).
-    name : str, optional
-        Label of the action set.
+    {name}
 
     Returns
     -------
@@ -277,6 +291,7 @@ def make_cartpole(forces, *, noise=0.0, max_episode_steps=500, name=None) -> Par
     )
 
 
+@_shared_doc
 def make_acrobot(
     torques, *, noise=0.0, torque_noise_max=0.0, max_episode_steps=500, name=None
 ) -> ParameterActionSet:
@@ -286,14 +301,12 @@ def make_acrobot(
     ----------
     torques : sequence of float
         Torque of each action in N m; Acrobot-v1 is ``(-1.0, 0.0, 1.0)``.
-    noise : float in [0, 1], default=0.0
-        Probability of executing a uniformly random action of the set instead of the chosen one.
+    {noise}
     torque_noise_max : float >= 0, default=0.0
         Acrobot's own actuation noise: uniform noise in [-max, max] added to every torque.
     max_episode_steps : int, default=500
         Time limit (Acrobot-v1's).
-    name : str, optional
-        Label of the action set.
+    {name}
 
     Returns
     -------
@@ -337,6 +350,7 @@ def make_acrobot(
     )
 
 
+@_shared_doc
 def make_mountain_car(forces, *, noise=0.0, max_episode_steps=200, name=None):
     """MountainCar-v0 with a table of forces, in units of its force (0.001).
 
@@ -345,12 +359,10 @@ def make_mountain_car(forces, *, noise=0.0, max_episode_steps=200, name=None):
     forces : sequence of float
         Force of each action as a multiple of MountainCar-v0's 0.001 (positive pushes right);
         MountainCar-v0 is ``(-1.0, 0.0, 1.0)``.
-    noise : float in [0, 1], default=0.0
-        Probability of executing a uniformly random action of the set instead of the chosen one.
+    {noise}
     max_episode_steps : int, default=200
         Time limit (MountainCar-v0's; Sutton & Barto's experiments use a much longer one).
-    name : str, optional
-        Label of the action set.
+    {name}
 
     Returns
     -------
@@ -384,6 +396,7 @@ def make_mountain_car(forces, *, noise=0.0, max_episode_steps=200, name=None):
     )  # fmt: skip
 
 
+@_shared_doc
 def make_mountain_car_continuous(
     forces,
     *,
@@ -399,8 +412,7 @@ def make_mountain_car_continuous(
     ----------
     forces : sequence of float
         Force of each action (the continuous env's action; it multiplies ``power = 0.0015``).
-    noise : float in [0, 1], default=0.0
-        Probability of executing a uniformly random action of the set instead of the chosen one.
+    {noise}
     box_noise_std : float >= 0, default=0.0
         Gaussian noise on the executed force, clipped to [-1, 1].
     reward : {"time", "original"}, default="time"
@@ -409,8 +421,7 @@ def make_mountain_car_continuous(
         ``"original"``: the continuous env's +100 at the goal minus 0.1 * force^2 per step.
     max_episode_steps : int, default=999
         Time limit (MountainCarContinuous-v0's).
-    name : str, optional
-        Label of the action set.
+    {name}
 
     Returns
     -------
