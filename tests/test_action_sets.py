@@ -74,6 +74,25 @@ def test_box_entries_take_scalars_or_vectors_and_the_space_dtype():
     assert cartpole().action_meaning(0) == 1
 
 
+def test_a_discrete_base_with_an_offset_takes_its_own_actions():
+    class Offset(gym.Env):
+        action_space = gym.spaces.Discrete(3, start=-1)
+        observation_space = gym.spaces.Box(-1.0, 1.0, shape=(1,))
+
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            return np.zeros(1, dtype=np.float32), {}
+
+        def step(self, action):
+            return np.full(1, action, dtype=np.float32), 0.0, False, False, {}
+
+    env = ic.DiscreteActionSet(Offset(), [1, -1])
+    env.reset(seed=0)
+    assert env.step(1)[0][0] == -1.0 and env.step(0)[0][0] == 1.0
+    with pytest.raises(ValueError, match=r"ints in \[-1, 2\); actions\[0\] is 2"):
+        ic.DiscreteActionSet(Offset(), [2])
+
+
 def test_the_spec_records_the_action_set():
     env = mountain_car(noise=0.1)
     wrapper = env.spec.additional_wrappers[-1]

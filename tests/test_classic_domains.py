@@ -1,10 +1,13 @@
 """domains.classic: force and torque tables on the classic-control envs, and the registry."""
 
 import functools
+import hashlib
 import math
+import os
 import pickle
 import subprocess
 import sys
+from pathlib import Path
 
 import cloudpickle
 import gymnasium as gym
@@ -204,10 +207,31 @@ def test_same_seed_same_trajectory_also_after_pickling(domain, name):
             assert np.array_equal(env.reset()[0], copy.reset()[0])
 
 
-def test_the_core_package_does_not_import_the_domains():
-    code = "import sys, infocontrol; print('domains.classic' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "False"
+def _fingerprint(domain, name, seed=8, steps=300):
+    """A digest of a noisy trajectory, to compare across processes."""
+    make = action_set_factory(domain, name)
+    actions = np.random.default_rng(0).integers(make().action_space.n, size=steps)
+    obs = [o for o, *_ in trajectory(make(), actions, seed=seed)]
+    return hashlib.sha256(np.concatenate(obs).tobytes()).hexdigest()
+
+
+def test_the_core_does_not_import_the_domains_and_a_fresh_process_gives_the_same_trajectory():
+    code = (
+        "import sys, infocontrol; print('domains.classic' in sys.modules); "
+        "from tests.test_classic_domains import _fingerprint; "
+        "print(_fingerprint('cartpole', 'noisy'), _fingerprint('mountain_car_continuous', "
+        "'gaussian_noise'))"
+    )
+    root = str(Path(__file__).resolve().parents[1])
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root,
+        env={**os.environ, "PYTHONPATH": root, "PYTHONHASHSEED": "random"},
+    )  # fmt: skip
+    imported, *digests = out.stdout.split()
+    assert imported == "False"
+    here = [_fingerprint("cartpole", "noisy"), _fingerprint("mountain_car_continuous",
+                                                             "gaussian_noise")]  # fmt: skip
+    assert digests == here
 
 
 # --- bad input --------------------------------------------------------------------------------
