@@ -116,7 +116,7 @@ class ParameterActionSet(DiscreteActionSet):
     ``action_meaning(i)`` and ``info["base_action"]`` give the physical value, not the base
     action (which is always ``base_action``). The attribute is set and restored inside
     ``step`` (try/finally), so stepping the base environment directly still behaves as the
-    original.
+    original (``settings``, by contrast, stay set).
 
     Examples
     --------
