@@ -98,6 +98,22 @@ def _flat(obs, step: int) -> np.ndarray:
     return arr
 
 
+def lean_step_into(env, n_obs: int):
+    """The environment's ``step_into(action, out) -> (reward, terminated, truncated)`` if it
+    offers one for flat observations of ``n_obs`` values, else None (use ``step``).
+
+    ``step_into`` is :meth:`step` without the info dict, writing the observation into a
+    preallocated float64 array (``domains.mediated.MediatedInteractionEnv`` has one). It is
+    used only on an unwrapped environment: a wrapper (time limit, observation transform) that
+    forwarded the attribute would otherwise be bypassed.
+    """
+    step_into = getattr(env, "step_into", None)
+    shape = getattr(getattr(env, "observation_space", None), "shape", None)
+    if not callable(step_into) or getattr(env, "unwrapped", env) is not env:
+        return None
+    return step_into if shape is not None and tuple(shape) == (n_obs,) else None
+
+
 def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) -> Transitions:
     """Walk a Gymnasium environment with random actions and record every transition.
 
@@ -162,10 +178,17 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     rewards = np.zeros(n)
     episodes = np.zeros(n, dtype=np.int64)
     episode = 0
+    # The lean path writes each next observation straight into its row (checked like any).
+    step_into = lean_step_into(env, obs.size)
     for t in tqdm(range(n), disable=not progress, desc="random walk", leave=False):
         observations[t] = obs
-        nxt, reward, term, trunc, _ = env.step(start + int(actions[t]))
-        nxt = _flat(nxt, t + 1)
+        if step_into is not None:
+            nxt = next_observations[t]
+            reward, term, trunc = step_into(start + int(actions[t]), nxt)
+            nxt = _flat(nxt, t + 1)
+        else:
+            nxt, reward, term, trunc, _ = env.step(start + int(actions[t]))
+            nxt = _flat(nxt, t + 1)
         if nxt.size != obs.size:
             raise ValueError(
                 f"The environment's observation changed size from {obs.size} to {nxt.size} at "

@@ -269,20 +269,105 @@ def test_pickled_env_replays_identically():
     assert math.isfinite(clone.physics.push_force)
 
 
-def test_pickled_mid_episode_continues_from_the_same_configuration():
+def _trajectory(env, actions):
+    """Observations, rewards and flags of a continued run (resetting without a seed)."""
+    rows = []
+    for a in actions:
+        obs, reward, terminated, truncated, info = env.step(a)
+        rows.append(np.r_[obs, reward, terminated, truncated, info["executed_action"]])
+        if terminated or truncated:
+            rows.append(np.r_[env.reset()[0], 0.0, 0.0, 0.0, -1.0])
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_copy_mid_episode_continues_bit_identically(how):
+    import copy
     import pickle
 
-    env = MediatedInteractionEnv(scenario="single", action_noise=0.0)
-    env.reset(seed=6)
-    for a in (1, 5, 9, 13):
+    # Item 9 of issue 10: a copy used to restart from rest in a fresh space (2.4e-4 m off
+    # within one step); it now replays the episode's pushes and continues exactly.
+    env = MediatedInteractionEnv(frame="disc_hook_fixpoint", scenario="mixed")
+    env.reset(seed=12)
+    rng = np.random.default_rng(3)
+    for a in rng.integers(0, N_ACTIONS, size=40).tolist():  # pushes, contacts, noise
         env.step(a)
-    clone = pickle.loads(pickle.dumps(env))
-    np.testing.assert_array_equal(clone._observation(), env._observation())
-    assert clone.physics.disc_angle() == env.physics.disc_angle()
-    a, b = env.step(3), clone.step(3)
-    # The clone starts at rest in a fresh space; the original still drifts at < 1e-3 m/s.
-    np.testing.assert_allclose(a[0], b[0], atol=1e-3)
-    assert a[4]["pick"] == b[4]["pick"]
+    assert len(env.physics._history) > 5
+    clone = copy.deepcopy(env) if how == "deepcopy" else pickle.loads(pickle.dumps(env))
+    actions = rng.integers(0, N_ACTIONS, size=400).tolist()  # across episode ends
+    assert _trajectory(clone, actions).tobytes() == _trajectory(env, actions).tobytes()
+
+
+@pytest.mark.parametrize("include_goal_distance", [False, True])
+def test_step_into_is_step_bit_for_bit(include_goal_distance):
+    kw = dict(frame="goal_hook_fixpoint", include_goal_distance=include_goal_distance)
+    a, b = MediatedInteractionEnv(**kw), MediatedInteractionEnv(**kw)
+    a.reset(seed=4)
+    b.reset(seed=4)
+    out = np.full(12 if include_goal_distance else 11, np.nan)
+    actions = np.random.default_rng(9).integers(0, N_ACTIONS, size=1500).tolist()
+    for t, action in enumerate(actions):
+        obs, reward, terminated, truncated, _ = a.step(action)
+        lean = b.step_into(action, out)
+        assert lean == (reward, terminated, truncated), t
+        assert out.tobytes() == obs.tobytes(), t
+        if terminated or truncated:
+            assert a.reset()[0].tobytes() == b.reset()[0].tobytes()
+
+
+def test_step_into_rejects_a_bad_action_like_step():
+    env = MediatedInteractionEnv()
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step_into(0, np.empty(11))
+    env.reset(seed=0)
+    for bad in (17, -1, 1.5, "a"):
+        with pytest.raises(ValueError, match="'action'"):
+            env.step_into(bad, np.empty(11))
+
+
+def test_action_meaning_method_is_the_module_function():
+    env = MediatedInteractionEnv()
+    assert [env.action_meaning(a) for a in range(N_ACTIONS)] == [
+        action_meaning(a) for a in range(N_ACTIONS)
+    ]
+    with pytest.raises(ValueError, match="'action'"):
+        env.action_meaning(17)
+
+
+GOOD = {"disc_position": (1.0, 0.0), "hook_position": (-0.3, 0.2), "hook_angle": 2.0}
+
+
+@pytest.mark.parametrize(
+    "change, name",
+    [
+        ({"disc_position": (3.95, 0.0)}, "disc_position"),  # beyond the wall at 4 m
+        ({"disc_position": (np.nan, 0.0)}, "disc_position"),
+        ({"disc_position": (1.0, np.inf)}, "disc_position"),
+        ({"disc_position": (1.0,)}, "disc_position"),
+        ({"hook_position": (np.nan, 0.0)}, "hook_position"),
+        ({"hook_position": (3.9, 3.9)}, "hook_position"),  # the arms cross the walls
+        ({"hook_angle": np.inf}, "hook_angle"),
+        ({"hook_angle": np.nan}, "hook_angle"),
+        ({"hook_angle": "0"}, "hook_angle"),
+        # the disc centre 3 cm from the long arm's centre line, deep inside the hook
+        ({"disc_position": (-0.3, 0.12), "hook_angle": 0.0}, "disc_position"),
+    ],
+)
+def test_reset_rejects_impossible_placements_naming_the_option(change, name):
+    env = MediatedInteractionEnv()
+    with pytest.raises((ValueError, TypeError), match=f"'{name}'"):
+        env.reset(options={**GOOD, **change})
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(0)  # a refused placement leaves no half-placed episode behind
+    obs, info = env.reset(options=GOOD)
+    assert np.isfinite(obs).all() and info["scenario"] == "custom"
+
+
+def test_reset_accepts_a_disc_touching_the_hook():
+    env = MediatedInteractionEnv()
+    _, info = env.reset(options={"disc_position": (0.0, 0.45), "hook_position": (0.0, 0.2),
+                                 "hook_angle": 0.0})  # fmt: skip
+    assert env.physics.overlap() == 0.0 and info["scenario"] == "custom"
 
 
 def test_check_env_with_rendering():

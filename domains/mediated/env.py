@@ -17,7 +17,7 @@ __all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "action_meaning"]
 SCENARIOS = ("single", "mediated", "mixed")
 N_ACTIONS = 17
 _DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
-_ONE_HOT = [[1.0 if i == k else 0.0 for i in range(5)] for k in range(5)]
+_OBS_PICK = 6  # index of the pick's one-hot in the observation
 _BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
 
 
@@ -252,6 +252,7 @@ solver_iterations
         self._hook_local = geometry.points  # H, K, E in the hook's body frame
         self._pick_local = ((0.0, 0.0), (0.0, 0.0)) + geometry.points
         n_obs = 12 if self.include_goal_distance else 11
+        self._n_obs = n_obs
         far = 2.0 * math.sqrt(2.0) * wall_half_size  # no two points inside the walls are farther
         high = np.array([far] * 6 + [1.0] * 5 + [far] * (n_obs - 11), dtype=np.float64)
         self.observation_space = spaces.Box(0.0, high, dtype=np.float64)
@@ -259,8 +260,11 @@ solver_iterations
         self._uniforms: list[float] = []
         self._next_uniform = 0
         self._state = None
+        self._obs = np.zeros(n_obs)  # the current observation, updated in place
         self._pick = 0
         self._steps = 0
+        self._executed = -1
+        self._noise = False
         self._episode_scenario = scenario
 
     # -- randomness -----------------------------------------------------------------------
@@ -278,17 +282,33 @@ solver_iterations
         return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
 
     def _read_state(self):
+        """Read the bodies after physics ran: the points of the state and the observation's
+        distances, computed here only (no-op actions move nothing and skip this)."""
         dx, dy, hx, hy, angle = self.physics.read()
         c, s = math.cos(angle), math.sin(angle)
         (tx, ty), (kx, ky), (ex, ey) = self._hook_local
-        self._state = (
-            (dx, dy),
-            (hx + c * tx - s * ty, hy + s * tx + c * ty),
-            (hx + c * kx - s * ky, hy + s * kx + c * ky),
-            (hx + c * ex - s * ey, hy + s * ex + c * ey),
-            (hx, hy),
-            angle,
+        tip = (hx + c * tx - s * ty, hy + s * tx + c * ty)
+        corner = (hx + c * kx - s * ky, hy + s * kx + c * ky)
+        end = (hx + c * ex - s * ey, hy + s * ex + c * ey)
+        self._state = ((dx, dy), tip, corner, end, (hx, hy), angle)
+        hypot = math.hypot
+        obs = self._obs
+        obs[:6] = (
+            hypot(tip[0] - dx, tip[1] - dy),
+            hypot(corner[0] - dx, corner[1] - dy),
+            hypot(end[0] - dx, end[1] - dy),
+            hypot(tip[0], tip[1]),
+            hypot(corner[0], corner[1]),
+            hypot(end[0], end[1]),
         )
+        if self.include_goal_distance:
+            obs[11] = hypot(dx, dy)
+
+    def _set_pick(self, pick):
+        if pick != self._pick:
+            self._obs[_OBS_PICK + self._pick] = 0.0
+            self._obs[_OBS_PICK + pick] = 1.0
+            self._pick = pick
 
     def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
         c, s = math.cos(angle), math.sin(angle)
@@ -339,7 +359,9 @@ solver_iterations
 
         ``options`` may hold ``scenario`` (for this episode only) or an explicit placement:
         ``disc_position`` (x, y), ``hook_position`` (x, y) of the hook's centre of mass and
-        ``hook_angle`` [rad], all three together.
+        ``hook_angle`` [rad], all three together. A placement must keep both objects inside the
+        walls and the disc clear of the hook (touching is allowed); otherwise a ValueError names
+        the option, and the environment must be reset again before it steps.
         """
         super().reset(seed=seed)
         if seed is not None:
@@ -365,24 +387,83 @@ solver_iterations
                     "The options 'disc_position', 'hook_position' and 'hook_angle' of "
                     "MediatedInteractionEnv.reset must be given together."
                 )
-            disc, hook_xy, angle = placement
+            disc, hook_xy, angle = self._check_placement(*placement)
             scenario = "custom"
         else:
             disc, hook_xy, angle = self._place(scenario)
         self.physics.place(disc, hook_xy, angle)
+        if scenario == "custom" and self.physics.overlap() > 0.0:
+            self._state = None
+            raise ValueError(
+                "The 'disc_position' option of MediatedInteractionEnv.reset puts the disc into "
+                f"the hook (overlap {self.physics.overlap():.3g} m). Got disc_position={disc}, "
+                f"hook_position={hook_xy}, hook_angle={angle}."
+            )
         self._episode_scenario = scenario
-        self._pick = 0
         self._steps = 0
+        self._executed, self._noise = -1, False
         self._read_state()
-        return self._observation(), self._info(-1, False, False)
+        self._obs[_OBS_PICK : _OBS_PICK + 5] = 0.0
+        self._obs[_OBS_PICK] = 1.0
+        self._pick = 0
+        return self._obs.copy(), self._info()
 
     def step(self, action):
-        if self._state is None:
+        reward, terminated, truncated = self._advance(action)
+        return self._obs.copy(), reward, terminated, truncated, self._info()
+
+    def step_into(self, action, out) -> tuple[float, bool, bool]:
+        """:meth:`step` without the info dict, writing the observation into ``out``.
+
+        The lean path of :func:`infocontrol.learning.run_learning` and
+        :func:`infocontrol.random_walk`, which use it whenever an environment offers it: the
+        same transition as ``step`` (one implementation), bit for bit, without allocating.
+
+        Parameters
+        ----------
+        action : int
+            An action number in [0, 16].
+        out : ndarray of shape (n_obs,), float64
+            Receives the observation (11 or 12 values), overwritten in place.
+
+        Returns
+        -------
+        reward : float
+        terminated, truncated : bool
+            As returned by :meth:`step`.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> env = MediatedInteractionEnv(frame="disc_hook_goal", scenario="single")
+        >>> _ = env.reset(seed=0)
+        >>> obs = np.empty(11)
+        >>> env.step_into(3, obs)  # the disc along +e2 reaches the goal
+        (10.0, True, False)
+        >>> obs[6:].tolist()  # the pick: disc
+        [0.0, 1.0, 0.0, 0.0, 0.0]
+        """
+        reward, terminated, truncated = self._advance(action)
+        out[:] = self._obs
+        return reward, terminated, truncated
+
+    def action_meaning(self, action: int) -> tuple[str, str]:
+        """The (pick, direction) of an action number; see :func:`action_meaning`.
+
+        Examples
+        --------
+        >>> MediatedInteractionEnv().action_meaning(5)
+        ('hook_tip', '+e1')
+        """
+        return action_meaning(action)
+
+    def _advance(self, action) -> tuple[float, bool, bool]:
+        """One transition, shared by :meth:`step` and :meth:`step_into`: noise, pick, push,
+        observation; a rest or an unreachable pick runs no physics and touches only the pick."""
+        state = self._state
+        if state is None:
             raise RuntimeError("MediatedInteractionEnv.step called before reset.")
-        try:
-            a = operator.index(action)
-        except TypeError:
-            a = -1
+        a = action if type(action) is int else _as_action(action)
         if not 0 <= a < N_ACTIONS:
             raise ValueError(
                 f"The 'action' of MediatedInteractionEnv.step must be an int in the range "
@@ -395,49 +476,41 @@ solver_iterations
         pick = 0
         if a != 0:
             k = 1 + (a - 1) // 4
-            disc, tip, corner, end, centroid, angle = self._state
-            target = (disc, disc, tip, corner, end)[k]
-            if target[0] * target[0] + target[1] * target[1] <= self._reach2:
+            tx, ty = state[k - 1]  # the disc, hook_tip, corner or hook_end
+            if tx * tx + ty * ty <= self._reach2:
                 pick = k
-                points = salient_points(disc, tip, corner, end, centroid, k)
-                body_angle = self.physics.disc_angle() if k == 1 else angle
-                e1x, e1y, e2x, e2y = self.frame.directions(points, body_angle)
-                j = (a - 1) % 4
-                f = self.physics.push_force
-                if j == 0:
-                    fx, fy = f * e1x, f * e1y
-                elif j == 1:
-                    fx, fy = -f * e1x, -f * e1y
-                elif j == 2:
-                    fx, fy = f * e2x, f * e2y
-                else:
-                    fx, fy = -f * e2x, -f * e2y
-                self.physics.push(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
-                self._read_state()
-        self._pick = pick
+                self._push(k, (a - 1) % 4)
+                state = self._state
+        self._set_pick(pick)
+        self._executed, self._noise = a, noise
         self._steps += 1
-        dx, dy = self._state[0]
+        dx, dy = state[0]
         success = dx * dx + dy * dy <= self._goal2
         truncated = not success and self._steps >= self.max_steps
-        reward = self.goal_reward if success else 0.0
-        return self._observation(), reward, success, truncated, self._info(a, noise, success)
+        return (self.goal_reward if success else 0.0), success, truncated
 
-    def _observation(self):
-        (dx, dy), (hx, hy), (kx, ky), (ex, ey), _, _ = self._state
-        hypot = math.hypot
-        values = [
-            hypot(hx - dx, hy - dy),
-            hypot(kx - dx, ky - dy),
-            hypot(ex - dx, ey - dy),
-            hypot(hx, hy),
-            hypot(kx, ky),
-            hypot(ex, ey),
-        ] + _ONE_HOT[self._pick]
-        if self.include_goal_distance:
-            values.append(hypot(dx, dy))
-        return np.array(values)
+    def _directions(self, k, frame):
+        """The frame's (e1x, e1y, e2x, e2y) at pick ``k`` in the current configuration."""
+        disc, tip, corner, end, centroid, angle = self._state
+        body_angle = self.physics.disc_angle() if k == 1 else (angle if k > 1 else 0.0)
+        return frame.directions(salient_points(disc, tip, corner, end, centroid, k), body_angle)
 
-    def _info(self, executed, noise, success):
+    def _push(self, k, j):
+        """Push pick ``k`` along direction ``j`` of the frame (+e1, -e1, +e2, -e2), then read."""
+        e1x, e1y, e2x, e2y = self._directions(k, self.frame)
+        f = self.physics.push_force
+        if j == 0:
+            fx, fy = f * e1x, f * e1y
+        elif j == 1:
+            fx, fy = -f * e1x, -f * e1y
+        elif j == 2:
+            fx, fy = f * e2x, f * e2y
+        else:
+            fx, fy = -f * e2x, -f * e2y
+        self.physics.push(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
+        self._read_state()
+
+    def _info(self):
         disc, tip, corner, end, _, angle = self._state
         # One allocation, two views: cheaper than two arrays on the hot path.
         points = np.array((disc, tip, corner, end))
@@ -446,11 +519,40 @@ solver_iterations
             "hook_points": points[1:],
             "hook_angle": angle,
             "pick": PICKS[self._pick],
-            "executed_action": executed,
-            "noise": noise,
-            "success": success,
+            "executed_action": self._executed,
+            "noise": self._noise,
+            "success": self._executed >= 0 and self._obs_success(),
             "scenario": self._episode_scenario,
         }
+
+    def _obs_success(self) -> bool:
+        dx, dy = self._state[0]
+        return dx * dx + dy * dy <= self._goal2
+
+    def _check_placement(self, disc, hook_xy, angle):
+        """Validate the explicit placement options of :meth:`reset` (finite, inside walls)."""
+        disc = _check_point(disc, "disc_position")
+        hook_xy = _check_point(hook_xy, "hook_position")
+        angle = _check_option_float(angle, "hook_angle")
+        cfg = self.physics.config
+        w = cfg.wall_half_size
+        if max(abs(disc[0]), abs(disc[1])) > w - cfg.disc_radius:
+            raise ValueError(
+                "The 'disc_position' option of MediatedInteractionEnv.reset must keep the disc "
+                f"inside the walls (|x|, |y| <= {w - cfg.disc_radius:g} m). Got {disc} instead."
+            )
+        c, s = math.cos(angle), math.sin(angle)
+        for box in self.physics.hook_geometry.boxes:
+            for lx, ly in box:
+                x, y = hook_xy[0] + c * lx - s * ly, hook_xy[1] + s * lx + c * ly
+                if max(abs(x), abs(y)) > w:
+                    raise ValueError(
+                        "The 'hook_position' and 'hook_angle' options of "
+                        "MediatedInteractionEnv.reset must keep the hook inside the walls "
+                        f"(|x|, |y| <= {w:g} m). Got hook_position={hook_xy}, "
+                        f"hook_angle={angle} instead."
+                    )
+        return disc, hook_xy, angle
 
     # -- introspection helpers (used by the figures, the scripted controller, the tests) ---
     def pick_position(self, pick: str | int) -> tuple[float, float]:
@@ -462,12 +564,7 @@ solver_iterations
     def frame_directions(self, pick: str | int, frame: Frame | None = None):
         """The frame's (e1, e2) at a pick in the current configuration, as two (x, y) tuples."""
         k = PICKS.index(pick) if isinstance(pick, str) else operator.index(pick)
-        frame = self.frame if frame is None else frame
-        disc, tip, corner, end, centroid, angle = self._state
-        body_angle = self.physics.disc_angle() if k == 1 else (angle if k > 1 else 0.0)
-        e1x, e1y, e2x, e2y = frame.directions(
-            salient_points(disc, tip, corner, end, centroid, k), body_angle
-        )
+        e1x, e1y, e2x, e2y = self._directions(k, self.frame if frame is None else frame)
         return (e1x, e1y), (e2x, e2y)
 
     def render(self):
@@ -492,6 +589,44 @@ def _check_float(value, name, low, high=math.inf):
             f"Got {value!r} instead."
         )
     return value
+
+
+def _as_action(action) -> int:
+    try:
+        return operator.index(action)
+    except TypeError:
+        return -1
+
+
+def _check_option_float(value, name) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
+        raise TypeError(
+            f"The '{name}' option of MediatedInteractionEnv.reset must be a finite float. "
+            f"Got {value!r} instead."
+        )
+    if not math.isfinite(value):
+        raise ValueError(
+            f"The '{name}' option of MediatedInteractionEnv.reset must be a finite float. "
+            f"Got {value!r} instead."
+        )
+    return float(value)
+
+
+def _check_point(value, name) -> tuple[float, float]:
+    try:
+        x, y = value
+    except (TypeError, ValueError):
+        raise TypeError(
+            f"The '{name}' option of MediatedInteractionEnv.reset must be a pair (x, y) of "
+            f"finite floats [m]. Got {value!r} instead."
+        ) from None
+    try:
+        return _check_option_float(x, name), _check_option_float(y, name)
+    except (TypeError, ValueError) as exc:
+        raise type(exc)(
+            f"The '{name}' option of MediatedInteractionEnv.reset must be a pair (x, y) of "
+            f"finite floats [m]. Got {value!r} instead."
+        ) from None
 
 
 def _point_segment_distance(p, a, b):

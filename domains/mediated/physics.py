@@ -229,9 +229,10 @@ class TablePhysics:
     -----
     :meth:`place` builds a fresh ``Space`` every time (~0.1 ms): a reused space keeps cached
     contact impulses and a spatial index shaped by its history, and would not replay
-    bit-identically. A pickled ``TablePhysics`` stores only the configuration and rebuilds its
-    space from it (the objects are at rest), so a copy continues from the same configuration but
-    is not bit-identical to the original once contacts exist.
+    bit-identically. For the same reason a pickled (or ``copy.deepcopy``-ed) ``TablePhysics``
+    stores the episode's placement and the pushes made since, and its copy replays them in a
+    fresh space: the engine is deterministic, so the copy continues bit-identically to the
+    original (at the cost of up to one episode of pushes when it is made).
 
     Bodies: the disc's position is its centre D; the hook's position is its centre of mass, and
     its points H, K, E are given by :attr:`hook_geometry`.
@@ -256,27 +257,26 @@ class TablePhysics:
             self.config.disc_mass, 0.0, self.config.disc_radius
         )
         self.space = None
+        self._history = None  # [placement, pushes ...] of the episode, for copies
         self._vectors = _ffi.new("cpVect[2]") if self.fast else None
         self.push_force = self._calibrate_force()
 
     def __getstate__(self):
-        # cffi handles cannot be pickled: keep the configuration and rebuild the space from it.
+        # cffi handles cannot be pickled: keep the configuration and the episode's history.
         state = self.__dict__.copy()
         for name in ("space", "bodies", "shapes", "_handles", "_vectors"):
             state.pop(name, None)
-        state["_placement"] = None
-        if self.space is not None and len(self.bodies) == 2:
-            dx, dy, hx, hy, angle = self.read()
-            state["_placement"] = ((dx, dy), (hx, hy), angle, self.disc_angle())
         return state
 
     def __setstate__(self, state):
-        placement = state.pop("_placement")
         self.__dict__.update(state)
         self.space = None
         self._vectors = _ffi.new("cpVect[2]") if self.fast else None
-        if placement is not None:
-            self.place(*placement)
+        history, self._history = self._history, None
+        if history is not None:  # replay the episode so far: the same space, bit for bit
+            self.place(*history[0])
+            for push in history[1:]:
+                self.push(*push)
 
     # -- building -------------------------------------------------------------------------
     def _build(self, disc_xy, hook_xy, hook_angle, *, hook=True):
@@ -337,6 +337,7 @@ class TablePhysics:
         if disc_angle:
             self.bodies[0].angle = float(disc_angle)
         self._handles = [b._body for b in self.bodies]
+        self._history = [(disc_xy, hook_xy, hook_angle, disc_angle)]
 
     # -- acting ---------------------------------------------------------------------------
     def _run(self, body, local_point, fx, fy):
@@ -371,6 +372,7 @@ class TablePhysics:
         """One action: the force (fx, fy) [N], fixed in the world, at ``local_point`` (body
         frame) of body ``DISC`` or ``HOOK`` for ``n_push`` substeps, then ``n_settle`` without."""
         self._run(self.bodies[body_index], local_point, fx, fy)
+        self._history.append((body_index, local_point, fx, fy))
 
     # -- reading --------------------------------------------------------------------------
     def read(self) -> tuple[float, float, float, float, float]:

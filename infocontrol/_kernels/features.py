@@ -38,7 +38,7 @@ def _categorical_bin(x, lo, n_values):
 @njit(**JIT)
 def rbf_features(
     obs, low, high, cont_cols, centers_t, inv_widths_t, cat_cols, cat_n, cat_offset, flags,
-    out_idx, out_val,
+    out_idx, out_val, cache,
 ):  # fmt: skip
     """Gaussians on the continuous columns, one indicator per categorical column, a bias.
 
@@ -47,27 +47,53 @@ def rbf_features(
     centres, contiguous and vectorisable, while each centre's sum keeps the column order.
     ``flags = [bias, normalize, index of the bias]``; normalisation divides the Gaussians (only)
     by their sum.
+
+    ``cache`` (empty: no cache) is ``[valid, x_0 .. x_{n_cont-1}, g_0 .. g_{C-1}]``: the clipped
+    continuous inputs and the Gaussians of the last call. When the continuous inputs are
+    unchanged (a step that moved nothing and only changed a categorical column) the Gaussians
+    are copied instead of recomputed: the same numbers, without the exponentials.
     """
     n_centers = centers_t.shape[1]
+    n_cont = cont_cols.shape[0]
     for c in range(n_centers):
         out_idx[c] = c
-        out_val[c] = 0.0
-    for j in range(cont_cols.shape[0]):
-        col = cont_cols[j]
-        x = _clip(obs[col], low[col], high[col])
-        mu = centers_t[j]
-        inv = inv_widths_t[j]
+    hit = cache.shape[0] > 0 and cache[0] != 0.0
+    if hit:
+        for j in range(n_cont):
+            col = cont_cols[j]
+            if _clip(obs[col], low[col], high[col]) != cache[1 + j]:
+                hit = False
+                break
+    if hit:
+        g_cached = cache[1 + n_cont : 1 + n_cont + n_centers]
         for c in range(n_centers):
-            z = (x - mu[c]) * inv[c]
-            out_val[c] += z * z
-    total = 0.0
-    for c in range(n_centers):
-        g = np.exp(-0.5 * out_val[c])
-        out_val[c] = g
-        total += g
-    if flags[1] != 0 and total > 0.0:
+            out_val[c] = g_cached[c]
+    else:
         for c in range(n_centers):
-            out_val[c] /= total
+            out_val[c] = 0.0
+        for j in range(n_cont):
+            col = cont_cols[j]
+            x = _clip(obs[col], low[col], high[col])
+            mu = centers_t[j]
+            inv = inv_widths_t[j]
+            for c in range(n_centers):
+                z = (x - mu[c]) * inv[c]
+                out_val[c] += z * z
+        total = 0.0
+        for c in range(n_centers):
+            g = np.exp(-0.5 * out_val[c])
+            out_val[c] = g
+            total += g
+        if flags[1] != 0 and total > 0.0:
+            for c in range(n_centers):
+                out_val[c] /= total
+        if cache.shape[0] > 0:
+            for j in range(n_cont):
+                col = cont_cols[j]
+                cache[1 + j] = _clip(obs[col], low[col], high[col])
+            for c in range(n_centers):
+                cache[1 + n_cont + c] = out_val[c]
+            cache[0] = 1.0
     n = n_centers
     for j in range(cat_cols.shape[0]):
         col = cat_cols[j]
@@ -144,7 +170,7 @@ KIND_TILES = 2
 
 
 @njit(**JIT)
-def rbf_packed(obs, fp, ip, out_idx, out_val):
+def rbf_packed(obs, fp, ip, out_idx, out_val, cache):
     d, n_cont, n_c, n_cat = ip[0], ip[1], ip[2], ip[3]
     flags = ip[4:7]
     o = 7
@@ -158,7 +184,7 @@ def rbf_packed(obs, fp, ip, out_idx, out_val):
     inv_t = fp[2 * d + m : 2 * d + 2 * m].reshape((n_cont, n_c))
     return rbf_features(
         obs, fp[:d], fp[d : 2 * d], cont_cols, centers_t, inv_t, cat_cols, cat_n, cat_offset,
-        flags, out_idx, out_val,
+        flags, out_idx, out_val, cache,
     )  # fmt: skip
 
 
@@ -181,10 +207,16 @@ def tile_packed(obs, fp, ip, out_idx, out_val):
     )  # fmt: skip
 
 
+def rbf_cache_size(ip):
+    """Length of the cache that :func:`packed_features` keeps for an RBF (``ip`` packed)."""
+    return 1 + int(ip[1]) + int(ip[2])
+
+
 @njit(**JIT)
-def packed_features(kind, obs, fp, ip, out_idx, out_val):
+def packed_features(kind, obs, fp, ip, out_idx, out_val, cache):
+    """The active features of ``obs``; ``cache`` (RBF only, may be empty) as in rbf_features."""
     if kind == KIND_RBF:
-        return rbf_packed(obs, fp, ip, out_idx, out_val)
+        return rbf_packed(obs, fp, ip, out_idx, out_val, cache)
     if kind == KIND_SPARSE:
         return sparse_packed(obs, fp, ip, out_idx, out_val)
     return tile_packed(obs, fp, ip, out_idx, out_val)
@@ -194,8 +226,9 @@ def packed_features(kind, obs, fp, ip, out_idx, out_val):
 def transform(kind, X, fp, ip, n_features, out_idx, out_val):
     """Dense feature matrix of the rows of X (inspection and tests)."""
     out = np.zeros((X.shape[0], n_features))
+    no_cache = np.zeros(0)
     for r in range(X.shape[0]):
-        n = packed_features(kind, X[r], fp, ip, out_idx, out_val)
+        n = packed_features(kind, X[r], fp, ip, out_idx, out_val, no_cache)
         for j in range(n):
             out[r, out_idx[j]] += out_val[j]
     return out

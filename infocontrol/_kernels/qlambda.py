@@ -17,7 +17,8 @@ costs ~0.1-0.2 us to unbox, which with ~25 separate arrays was half the step. Th
 - ``uniforms`` and the cursor ``ibuf[H_UPOS]``: pre-drawn U[0, 1) numbers (the Python side
   refills them from the learner's Generator); act/q get three numbers of their own. The
   kernels own no randomness.
-- the representation's packed parameters (``infocontrol._kernels.features``).
+- the representation's packed parameters (``infocontrol._kernels.features``) and the feature
+  map's cache (an RBF reuses its Gaussians when only a categorical column changed).
 
 ``agent`` computes the features of ``obs`` and runs one operation (``OP_*``). It returns the
 chosen action (>= 0), ``-1`` when the transition ended the episode, or a negative error code
@@ -84,7 +85,9 @@ H_IREP = 20  # I
 H_IREP_END = 21
 H_UPOS = 22  # cursor into the learner's uniforms
 H_ACT_POS = 23
-H_SIZE_HEADER = 24
+H_FCACHE = 24  # F, the feature map's cache (see features.rbf_features) ...
+H_FCACHE_END = 25
+H_SIZE_HEADER = 26
 
 OP_RESET = 0
 OP_STEP = 1
@@ -373,7 +376,8 @@ def agent(fbuf, ibuf, obs, reward, op, code):
     err = _check_obs(obs, istate)
     if err != 0:
         return err
-    n = packed_features(ibuf[H_KIND], obs, fp, ip, nxt_idx, nxt_val)
+    cache = fbuf[ibuf[H_FCACHE] : ibuf[H_FCACHE_END]]
+    n = packed_features(ibuf[H_KIND], obs, fp, ip, nxt_idx, nxt_val, cache)
     return _agent_op(
         op, n, theta, trace, tlist, tmark, cur_idx, cur_val, nxt_idx, nxt_val, q,
         istate, fstate, uniforms, upos, reward, code,

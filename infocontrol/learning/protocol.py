@@ -12,8 +12,11 @@ from tqdm.auto import tqdm
 from infocontrol._random import as_seed_sequence
 from infocontrol._validation import check_int
 from infocontrol.learning.qlambda import QLambda
+from infocontrol.sampling import lean_step_into
 
 __all__ = ["run_learning"]
+
+_TIE_BLOCK = 1024  # evaluation steps per block of tie-break numbers
 
 
 def _make_envs(env):
@@ -57,27 +60,59 @@ def _check_spaces(env, agent):
         )
 
 
+class _Stepper:
+    """One environment step for the protocol's loops: the environment's lean ``step_into``
+    (observation written into one preallocated float64 array, no info dict) when it offers
+    one, Gymnasium's ``step`` otherwise; both give the same transitions.
+
+    ``step(action) -> (obs, reward, terminated, truncated, info)``; on the lean path ``obs``
+    is the same array every time (overwritten by the next step) and ``info`` is None.
+    """
+
+    def __init__(self, env, n_obs):
+        self.env = env
+        self.step_into = lean_step_into(env, n_obs)
+        self.obs = np.empty(n_obs)
+        self.step = self._step if self.step_into is None else self._lean_step
+
+    def _lean_step(self, action):
+        reward, terminated, truncated = self.step_into(action, self.obs)
+        return self.obs, float(reward), terminated, truncated, None
+
+    def _step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return np.ascontiguousarray(obs, dtype=np.float64), float(reward), terminated, truncated, info
+
+
 def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
     """Greedy (epsilon 0) episodes without learning; tie-breaks from ``seed_seq`` only."""
+    stepper = _Stepper(env, agent.representation.n_dims)
     env_seq, tie_seq = seed_seq.spawn(2)  # independent streams for the env and the tie-breaks
     rng = np.random.default_rng(tie_seq)
+    # Three tie-break numbers per step, drawn in blocks: the same stream as one draw per step.
+    ties, t = rng.random(3 * _TIE_BLOCK), 0
+    act, step = agent._act, stepper.step
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     success = np.zeros(n_episodes, dtype=np.int64)
     seed = int(env_seq.generate_state(1)[0])
     for k in range(n_episodes):
         obs, info = env.reset(seed=seed if k == 0 else None)
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
         total, steps, terminated = 0.0, 0, False
         while True:
-            a = agent._act(np.ascontiguousarray(obs, dtype=np.float64), rng.random(3), True)
-            obs, r, terminated, truncated, info = env.step(a)
-            total += float(r)
+            if t == 3 * _TIE_BLOCK:
+                ties, t = rng.random(3 * _TIE_BLOCK), 0
+            a = act(obs, ties[t : t + 3], True)
+            t += 3
+            obs, r, terminated, truncated, info = step(a)
+            total += r
             steps += 1
             if terminated or truncated or (max_steps is not None and steps >= max_steps):
                 break
         returns[k] = total
         lengths[k] = steps
-        success[k] = int(bool(info.get("is_success", terminated)))
+        success[k] = int(bool(terminated if info is None else info.get("is_success", terminated)))
     return returns.mean(), returns.std(), success.mean(), lengths.mean()
 
 
@@ -206,6 +241,7 @@ def run_learning(
 
     as_obs = np.ascontiguousarray
     f64 = np.float64
+    env_step, agent_step = _Stepper(learn_env, agent.representation.n_dims).step, agent._step
     with tqdm(total=total_steps, disable=not progress, desc="learning", unit="step",
               mininterval=0.5) as bar:  # fmt: skip
         obs, _ = learn_env.reset(seed=int(learn_seq.generate_state(1)[0]))
@@ -214,9 +250,8 @@ def run_learning(
         next_check = 1
         evaluate(0)
         for step in range(1, total_steps + 1):
-            obs, reward, terminated, truncated, _ = learn_env.step(action)
-            reward = float(reward)
-            action = agent._step(as_obs(obs, dtype=f64), reward, terminated, truncated)
+            obs, reward, terminated, truncated, _ = env_step(action)
+            action = agent_step(obs, reward, terminated, truncated)
             total += reward
             length += 1
             if terminated or truncated:

@@ -6,6 +6,7 @@ import numbers
 
 import numpy as np
 
+from infocontrol._kernels import features as _kf
 from infocontrol._kernels import qlambda as _kq
 from infocontrol._validation import check_float, check_int, check_option
 from infocontrol.learning.representations import _Representation
@@ -16,6 +17,10 @@ _TRACES = ("replacing", "accumulating", "capped")
 _STEP_MODES = ("boyan", "dabney")
 _N_UNIFORMS = 4096
 _UNIFORMS_PER_STEP = 3  # tie-break, epsilon coin, random action
+
+
+def _feature_cache_size(rep) -> int:
+    return _kf.rbf_cache_size(rep._ip) if rep._kind == _kf.KIND_RBF else 0
 
 
 class QLambda:
@@ -192,6 +197,7 @@ class QLambda:
             (_kq.H_UNIFORMS, self._rng.random(_N_UNIFORMS)),
             (_kq.H_ACT_UNIFORMS, np.zeros(_UNIFORMS_PER_STEP)),
             (_kq.H_FREP, rep._fp),
+            (_kq.H_FCACHE, np.zeros(_feature_cache_size(rep))),
         ]
         i_regions = [
             (_kq.H_TLIST, np.zeros(size, dtype=np.int64)),
@@ -211,7 +217,9 @@ class QLambda:
         for slot, arr in f_regions:
             header[slot] = offset
             offset += arr.size
-        header[_kq.H_FREP_END] = offset
+            if slot == _kq.H_FREP:
+                header[_kq.H_FREP_END] = offset
+        header[_kq.H_FCACHE_END] = offset
         offset = header.size
         for slot, arr in i_regions:
             header[slot] = offset
