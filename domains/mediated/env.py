@@ -304,12 +304,6 @@ solver_iterations
         if self.include_goal_distance:
             obs[11] = hypot(dx, dy)
 
-    def _set_pick(self, pick):
-        if pick != self._pick:
-            self._obs[_OBS_PICK + self._pick] = 0.0
-            self._obs[_OBS_PICK + pick] = 1.0
-            self._pick = pick
-
     def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
         c, s = math.cos(angle), math.sin(angle)
         limit = self.physics.config.disc_radius + self.placement_clearance
@@ -470,9 +464,17 @@ solver_iterations
                 f"[0, 16]. Got {action!r} instead."
             )
         noise = False
-        if self.action_noise > 0.0 and self._uniform() < self.action_noise:
-            a = min(int(self._uniform() * N_ACTIONS), N_ACTIONS - 1)
-            noise = True
+        if self.action_noise > 0.0:
+            # self._uniform(), inlined: this runs on every step
+            i = self._next_uniform
+            if i < len(self._uniforms):
+                u = self._uniforms[i]
+                self._next_uniform = i + 1
+            else:
+                u = self._uniform()
+            if u < self.action_noise:
+                a = min(int(self._uniform() * N_ACTIONS), N_ACTIONS - 1)
+                noise = True
         pick = 0
         if a != 0:
             k = 1 + (a - 1) // 4
@@ -481,13 +483,17 @@ solver_iterations
                 pick = k
                 self._push(k, (a - 1) % 4)
                 state = self._state
-        self._set_pick(pick)
+        if pick != self._pick:
+            obs = self._obs
+            obs[_OBS_PICK + self._pick] = 0.0
+            obs[_OBS_PICK + pick] = 1.0
+            self._pick = pick
         self._executed, self._noise = a, noise
-        self._steps += 1
+        self._steps = steps = self._steps + 1
         dx, dy = state[0]
-        success = dx * dx + dy * dy <= self._goal2
-        truncated = not success and self._steps >= self.max_steps
-        return (self.goal_reward if success else 0.0), success, truncated
+        if dx * dx + dy * dy <= self._goal2:
+            return self.goal_reward, True, False
+        return 0.0, False, steps >= self.max_steps
 
     def _directions(self, k, frame):
         """The frame's (e1x, e1y, e2x, e2y) at pick ``k`` in the current configuration."""

@@ -241,34 +241,40 @@ def run_learning(
 
     as_obs = np.ascontiguousarray
     f64 = np.float64
-    env_step, agent_step = _Stepper(learn_env, agent.representation.n_dims).step, agent._step
+    stepper = _Stepper(learn_env, agent.representation.n_dims)
+    env_step, step_into, buf = stepper.step, stepper.step_into, stepper.obs
+    agent_step = agent._step
+    # Stretches of at most 1000 steps between the evaluations and progress updates, so that
+    # the inner loop checks neither.
+    checks = {s: k for k, s in enumerate(check_steps)}
+    bounds = sorted(set(check_steps) | set(range(0, total_steps, 1000)))
     with tqdm(total=total_steps, disable=not progress, desc="learning", unit="step",
               mininterval=0.5) as bar:  # fmt: skip
         obs, _ = learn_env.reset(seed=int(learn_seq.generate_state(1)[0]))
         action = agent._begin(as_obs(obs, dtype=f64))
         total, length = 0.0, 0
-        next_check = 1
         evaluate(0)
-        for step in range(1, total_steps + 1):
-            obs, reward, terminated, truncated, _ = env_step(action)
-            action = agent_step(obs, reward, terminated, truncated)
-            total += reward
-            length += 1
-            if terminated or truncated:
-                ep_return.append(total)
-                ep_length.append(length)
-                ep_end.append(step)
-                ep_term.append(int(bool(terminated)))
-                total, length = 0.0, 0
-                obs, _ = learn_env.reset()
-                action = agent._begin(as_obs(obs, dtype=f64))
-            if step == check_steps[next_check]:
-                bar.update(step - bar.n)
-                evaluate(next_check)
-                next_check += 1
-            elif step % 1000 == 0:
-                bar.update(step - bar.n)
-        bar.update(total_steps - bar.n)
+        for start, stop in zip(bounds, bounds[1:], strict=False):
+            for step in range(start + 1, stop + 1):
+                if step_into is not None:  # the lean path, inlined: it runs every step
+                    reward, terminated, truncated = step_into(action, buf)
+                    obs = buf
+                else:
+                    obs, reward, terminated, truncated, _ = env_step(action)
+                action = agent_step(obs, reward, terminated, truncated)
+                total += reward
+                length += 1
+                if terminated or truncated:
+                    ep_return.append(total)
+                    ep_length.append(length)
+                    ep_end.append(step)
+                    ep_term.append(int(bool(terminated)))
+                    total, length = 0.0, 0
+                    obs, _ = learn_env.reset()
+                    action = agent._begin(as_obs(obs, dtype=f64))
+            bar.update(stop - bar.n)
+            if stop in checks:
+                evaluate(checks[stop])
 
     config = {
         "agent": agent.get_config(),

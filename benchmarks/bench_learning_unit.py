@@ -1,0 +1,175 @@
+"""Learning-unit throughput (env steps per core-second) of this tree against an earlier commit.
+
+    python benchmarks/bench_learning_unit.py [--base 57ae47a] [--steps 50000] [--evals 5]
+        [--eval-episodes 20] [--repeats 2] [--frames world disc_hook_goal] [--mi]
+
+The peer is the same code before issue 11 (``--base``, checked out into a temporary
+``git worktree`` under /tmp). Both trees run the very same learning units of the paper-scale
+grid (every scenario x both representations x ``--frames``, run 0), shortened to ``--steps``
+learning steps and ``--evals`` evaluations of ``--eval-episodes`` greedy episodes, each tree in a
+subprocess of its own with ``PYTHONPATH`` set to it, alternating base / current ``--repeats``
+times so that both see the same machine load. Throughput = (learning steps + evaluation steps)
+/ process CPU time (core-seconds), summed over the units; the best repeat of each tree counts.
+The script prints it per tree and per unit, the ratio (goal >= 2), and checks that both trees
+produce identical results on every unit.
+
+It then projects the paper-scale grid (720 learning units, 120 MI units): each committed
+learning unit's steps (500,000 plus its 26 x 100 evaluation episodes at their stored mean
+length) over this tree's measured rate for its scenario and representation, plus the MI units
+(their committed ``seconds``, or with ``--mi`` one MI unit timed in each tree, scaled), divided
+by 2 cores. The same projection made with the base tree's rates is printed next to the sum of
+the committed units' ``seconds`` (measured by that code), as a check of the method.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+UNITS = ROOT / "paper" / "results" / "paper" / "units"
+
+
+def worker(args) -> None:
+    """Run the units with the code on PYTHONPATH and print one JSON line per unit."""
+    root = Path(os.environ["PYTHONPATH"].split(os.pathsep)[0])
+    sys.path.insert(0, str(root / "examples"))
+    import reproduce_table1 as rt
+
+    smoke = rt.science(rt.make_config("smoke"))
+    for rep in ("rbf", "fsr"):  # compile (or load the numba cache) outside the timing
+        rt.learning_unit(smoke, "world", "mixed", rep, 0)
+    cfg = rt.science(rt.make_config("paper", learn_steps=args.steps, n_checkpoints=args.evals - 1,
+                                    eval_episodes=args.eval_episodes))  # fmt: skip
+    for frame in args.frames:
+        for scenario in rt.SCENARIOS:
+            for rep in ("rbf", "fsr"):
+                t0 = time.process_time()
+                ds = rt.learning_unit(cfg, frame, scenario, rep, 0)
+                cpu = time.process_time() - t0
+                eval_steps = float(ds["mean_episode_length"].sum()) * args.eval_episodes
+                digest = hashlib.sha256()
+                for var in ("mean_return", "success_rate", "mean_episode_length"):
+                    digest.update(ds[var].values.tobytes())
+                print(json.dumps({"unit": f"{frame} {scenario} {rep}", "cpu": cpu,
+                                  "steps": args.steps + eval_steps,
+                                  "digest": digest.hexdigest()}), flush=True)  # fmt: skip
+    if args.mi:
+        rt.mi_unit(rt.science(rt.make_config("smoke")), "world", 0)  # compile
+        t0 = time.process_time()
+        rt.mi_unit(rt.science(rt.make_config("paper")), "disc_hook_goal", 0)
+        print(json.dumps({"unit": "mi", "cpu": time.process_time() - t0}), flush=True)
+
+
+def run_tree(tree: Path, args) -> dict:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--steps", str(args.steps),
+           "--evals", str(args.evals), "--eval-episodes", str(args.eval_episodes),
+           "--frames", *args.frames] + (["--mi"] if args.mi else [])  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
+    return {row["unit"]: row for row in map(json.loads, out.stdout.split("\n")[:-1])}
+
+
+def base_tree(commit: str) -> Path:
+    tree = Path("/tmp") / f"infocontrol-base-{commit}"
+    if not tree.exists():
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), commit],
+                       check=True, capture_output=True)  # fmt: skip
+    return tree
+
+
+def rate(rows: dict, keep) -> float:
+    units = [r for u, r in rows.items() if u != "mi" and keep(u)]
+    return sum(r["steps"] for r in units) / sum(r["cpu"] for r in units)
+
+
+def project(rows: dict, mi_seconds: float, n_mi: int, learn_units) -> float:
+    """Core-seconds of the paper-scale grid at the per-(scenario, representation) rates."""
+    total = n_mi * mi_seconds
+    for scenario, rep, steps in learn_units:
+        total += steps / rate(rows, lambda u, s=scenario, r=rep: u.split()[1:] == [s, r])
+    return total
+
+
+def committed_grid():
+    import xarray as xr
+
+    learn, mi_seconds, learn_seconds = [], [], 0.0
+    for path in sorted(UNITS.glob("*.nc")):
+        ds = xr.load_dataset(path)
+        if "scenario" not in ds.dims:
+            mi_seconds.append(float(ds["seconds"].sum()))
+            continue
+        steps = 500_000 + float(ds["mean_episode_length"].sum()) * 100
+        learn.append((str(ds.scenario.values[0]), str(ds.representation.values[0]), steps))
+        learn_seconds += float(ds["seconds"].sum())
+    return learn, mi_seconds, learn_seconds
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--base", default="57ae47a", help="commit to compare against")
+    parser.add_argument("--steps", type=int, default=50_000, help="learning steps per unit")
+    parser.add_argument("--evals", type=int, default=5, help="evaluations per unit")
+    parser.add_argument("--eval-episodes", type=int, default=20)
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--frames", nargs="+", default=["world", "disc_hook_goal"])
+    parser.add_argument("--mi", action="store_true", help="also time one paper-scale MI unit")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        worker(args)
+        return 0
+
+    trees = {"base": base_tree(args.base), "current": ROOT}
+    best: dict[str, dict] = {}
+    for _ in range(args.repeats):
+        for name, tree in trees.items():
+            rows = run_tree(tree, args)
+            if name not in best or rate(rows, bool) > rate(best[name], bool):
+                best[name] = rows
+    base, cur = best["base"], best["current"]
+    print(f"learning units: {args.steps:,} steps + {args.evals} x {args.eval_episodes} greedy "
+          f"episodes each, frames {', '.join(args.frames)} x 3 scenarios x 2 representations; "
+          f"best of {args.repeats} per tree, CPU time of one process")  # fmt: skip
+    print(f"  {'unit':34s} {'base steps/s':>13s} {'current':>10s} {'ratio':>6s}  result")
+    for unit in cur:
+        if unit == "mi":
+            continue
+        b, c = base[unit], cur[unit]
+        same = "identical" if b["digest"] == c["digest"] else "DIFFERENT"
+        rb, rc = b["steps"] / b["cpu"], c["steps"] / c["cpu"]
+        print(f"  {unit:34s} {rb:13,.0f} {rc:10,.0f} {rc / rb:6.2f}  {same}")
+    rb, rc = rate(base, bool), rate(cur, bool)
+    for label, keep in (("rbf", lambda u: u.endswith("rbf")), ("fsr", lambda u: u.endswith("fsr"))):
+        print(f"  all {label} units: {rate(base, keep):,.0f} -> {rate(cur, keep):,.0f} steps per "
+              f"core-second, ratio {rate(cur, keep) / rate(base, keep):.2f}")  # fmt: skip
+    print(f"throughput: base ({args.base}) {rb:,.0f}, current {rc:,.0f} steps per core-second; "
+          f"ratio {rc / rb:.2f} (goal >= 2)")  # fmt: skip
+    identical = all(base[u].get("digest") == cur[u].get("digest") for u in cur)
+    print(f"results identical on every unit: {identical}")
+
+    learn_units, mi_seconds, learn_seconds = committed_grid()
+    if not learn_units:
+        return 0 if identical else 1
+    mi_old = sum(mi_seconds) / len(mi_seconds)
+    mi_new = mi_old * (cur["mi"]["cpu"] / base["mi"]["cpu"] if args.mi else 1.0)
+    n_mi = len(mi_seconds)
+    grid_base = project(base, mi_old, n_mi, learn_units)
+    grid_cur = project(cur, mi_new, n_mi, learn_units)
+    print(f"paper-scale grid ({len(learn_units)} learning + {n_mi} MI units): committed units' "
+          f"seconds sum to {learn_seconds + sum(mi_seconds):,.0f} core-s; projected from this "
+          f"run's rates: base {grid_base:,.0f} core-s, current {grid_cur:,.0f} core-s")  # fmt: skip
+    print(f"projected wall time of the grid on 2 cores: {grid_cur / 2 / 3600:.2f} h "
+          f"(goal <= 1 h; MI units {'scaled by the measured MI ratio' if args.mi else 'at their committed seconds'})")  # fmt: skip  # noqa: E501
+    return 0 if identical else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
