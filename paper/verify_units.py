@@ -7,7 +7,7 @@ Each selected unit is run again from its configuration alone (``run_unit`` of
 ``paper/results/<scale>/units`` (committed for the paper scale); every variable but the timings
 must be identical. Use it after
 changing a kernel that should not change results (a faster algorithm, threads), or on a new
-machine. MI units take seconds each at the paper scale, learning units minutes. Exits 1 if any
+machine. At the paper scale an MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if any
 unit differs or is missing.
 """
 

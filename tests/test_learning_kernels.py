@@ -136,3 +136,33 @@ def test_hashed_tiles_with_collisions_match_the_reference_on_their_dense_feature
         if a == -1:
             a, b = agent.reset(obs[t + 1]), naive.reset(obs[t + 1])
     np.testing.assert_allclose(agent.weights_, naive.W, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["rbf", "rbf_normalized"])
+def test_rbf_cache_gives_the_features_it_would_compute(kind):
+    # The learner reuses the Gaussians when only a categorical column (the pick) changed, and
+    # recomputes them otherwise: in both cases the active features are those of the uncached
+    # map, bit for bit (a stale cache would show as a mismatch here).
+    from infocontrol._kernels import qlambda as kq
+
+    rep = make_rep(kind)
+    agent = QLambda(rep, 3, lam=0.5, gamma=0.9, epsilon=0.1, step_size=0.1, rng=0)
+    rng = np.random.default_rng(4)
+    x = rng.uniform(rep.low, rep.high)
+    hits = 0
+    for t in range(60):
+        if t % 3 == 0:
+            x = rng.uniform(rep.low, rep.high)  # a move: new continuous inputs
+        elif rep.n_dims == 3:
+            x = x.copy()
+            x[2] = float(rng.integers(0, 4))  # only the categorical column changes
+            hits += 1
+        agent.q_values(x)
+        h = agent._ibuf[: kq.H_SIZE_HEADER]
+        n = rep.n_active
+        idx = agent._ibuf[h[kq.H_NXT_IDX] : h[kq.H_NXT_IDX] + n]
+        val = agent._fbuf[h[kq.H_NXT_VAL] : h[kq.H_NXT_VAL] + n]
+        dense = np.zeros(rep.n_features)
+        np.add.at(dense, idx, val)
+        assert dense.tobytes() == rep.transform(x[None])[0].tobytes(), t
+    assert hits > 0 or rep.n_dims == 2

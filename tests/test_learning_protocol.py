@@ -165,3 +165,55 @@ def test_a_nan_reward_from_the_environment_is_reported():
     with pytest.raises(ValueError, match="reward.*finite"):
         run_learning(NanRewardChain(), make_agent(), total_steps=10, n_checkpoints=1,
                      eval_episodes=1, rng=0, progress=False)  # fmt: skip
+
+
+class _StepOnly:
+    """Hides ``step_into``: run_learning and random_walk must take Gymnasium's ``step``."""
+
+    step_into = None
+
+
+def _mediated_agent(env, seed):
+    from infocontrol.learning import RBF
+
+    rep = RBF(env.observation_space.low, env.observation_space.high, n_centers=30,
+              categorical=list(range(6, 11)), rng=seed)  # fmt: skip
+    return QLambda(rep, 17, lam=0.9, gamma=0.95, epsilon=0.1, step_size="boyan", rng=seed)
+
+
+@pytest.mark.parametrize("source", ["env", "factory"])
+def test_lean_step_into_path_gives_the_datasets_of_the_step_path(source):
+    from domains.mediated import MediatedInteractionEnv
+
+    class StepOnlyEnv(_StepOnly, MediatedInteractionEnv):
+        pass
+
+    out = []
+    for cls in (MediatedInteractionEnv, StepOnlyEnv):
+        def make(cls=cls):
+            return cls(frame="disc_hook_goal", scenario="mixed")
+
+        env = make() if source == "env" else make
+        agent = _mediated_agent(make(), seed=2)
+        out.append(run_learning(env, agent, total_steps=3000, n_checkpoints=3, eval_episodes=4,
+                                rng=5, progress=False))  # fmt: skip
+        out[-1].attrs.pop("config")  # holds the env's class name
+    assert out[0].identical(out[1])
+    assert len(out[0]["episode"]) > 10  # several episodes ended, by success and by time
+
+
+def test_evaluation_tie_breaks_in_blocks_are_the_per_step_stream():
+    # _evaluate draws three tie-break numbers per step in blocks of 1024 steps; one more
+    # generator draw per step (what it did before) gives the same numbers, hence the same run.
+    from infocontrol.learning import protocol
+
+    env = ChainEnv(N_STATES, max_steps=600)  # a greedy policy that never moves: long episodes
+    agent = make_agent(seed=1)
+    blocked = _evaluate(agent, env, 3, np.random.SeedSequence(8), None)
+    old_block = protocol._TIE_BLOCK
+    try:
+        protocol._TIE_BLOCK = 1
+        per_step = _evaluate(agent, env, 3, np.random.SeedSequence(8), None)
+    finally:
+        protocol._TIE_BLOCK = old_block
+    assert blocked == per_step

@@ -73,3 +73,11 @@ def test_current_code_recomputes_a_committed_unit_exactly(capsys):
     # this catches one that did not, on the first paper-scale MI unit (about 7 s).
     assert verify_units.main(["--count", "1"]) == 0
     assert "1 of 1 units identical" in capsys.readouterr().out
+
+
+def test_current_code_recomputes_a_committed_learning_unit_exactly(capsys):
+    # The first paper-scale learning unit (world, single, RBF, run 0: 500,000 steps and
+    # 26 x 100 greedy episodes, ~10-15 s), recomputed through the lean stepping path and the
+    # RBF cache, must equal the stored one, value by value.
+    assert verify_units.main(["--kind", "learn", "--count", "1"]) == 0
+    assert "1 of 1 units identical" in capsys.readouterr().out

@@ -86,3 +86,29 @@ def test_bad_environments_are_named():
         random_walk(NaNEnv(), 10)
     with pytest.raises(ValueError, match="'n_transitions'"):
         random_walk(gym.make("CartPole-v1"), 0)
+
+
+def test_lean_step_into_walk_equals_the_step_walk():
+    from domains.mediated import MediatedInteractionEnv
+
+    class StepOnlyEnv(MediatedInteractionEnv):
+        step_into = None
+
+    lean = random_walk(MediatedInteractionEnv(frame="fixpoint_fixpoint"), 3000, rng=4)
+    plain = random_walk(StepOnlyEnv(frame="fixpoint_fixpoint"), 3000, rng=4)
+    for field in ("observations", "actions", "next_observations", "terminated", "truncated",
+                  "rewards", "episodes"):  # fmt: skip
+        assert getattr(lean, field).tobytes() == getattr(plain, field).tobytes(), field
+    assert lean.n_episodes > 20
+
+
+def test_a_wrapped_environment_is_stepped_through_its_wrappers():
+    import gymnasium
+
+    import domains.mediated  # noqa: F401  (registers the id)
+    from infocontrol.sampling import lean_step_into
+
+    env = gymnasium.make("infocontrol/MediatedInteraction-v0", max_episode_steps=7)
+    assert lean_step_into(env, 11) is None and lean_step_into(env.unwrapped, 11) is not None
+    tr = random_walk(env, 100, rng=0)
+    assert tr.truncated.sum() >= 100 // 7 - 1  # the TimeLimit of 7 steps was applied

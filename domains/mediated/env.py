@@ -123,8 +123,13 @@ solver_iterations
 
     Randomness: ``reset(seed=...)`` reseeds ``self.np_random``; placement and action noise draw
     from it, so a seed and an action sequence give bit-identical observations (every episode is
-    simulated in a freshly built pymunk space). Cost: ~10-20 us per step; see
-    benchmarks/bench_env.py.
+    simulated in a freshly built pymunk space). A ``copy.deepcopy`` or pickle taken mid-episode
+    replays the episode's pushes and continues bit-identically to the original.
+
+    Cost: a rest or an unreachable pick runs no physics and only updates the pick (~1-2 us); a
+    push is ~10 substeps of Chipmunk (~10-15 us); a reset builds a fresh space (~0.15 ms).
+    :meth:`step_into` is :meth:`step` without the info dict and the observation copy, for
+    training loops. See benchmarks/bench_env.py and benchmarks/bench_learning_unit.py.
 
     References
     ----------

@@ -188,6 +188,13 @@ def run_learning(
     steps plus ``(n_checkpoints + 1) * eval_episodes`` evaluation episodes; the environment's
     ``step`` usually dominates (the learner's own cost is a few microseconds per step).
 
+    Lean path: an unwrapped environment that offers ``step_into(action, out) -> (reward,
+    terminated, truncated)`` (``step`` without the info dict, writing the observation into a
+    preallocated float64 array, as ``domains.mediated.MediatedInteractionEnv`` does) is stepped
+    through it, in learning and in evaluation; any other environment through ``step``. Both
+    give the same transitions. On the lean path ``info["is_success"]`` is not consulted (such an
+    environment reports success by terminating).
+
     References
     ----------
     RLPy ``Experiment`` (``checks_per_policy``, ``num_policy_checks``); Fleer & Ritter (2017),
