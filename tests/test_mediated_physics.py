@@ -101,10 +101,7 @@ def test_random_walk_keeps_the_physics_right(scenario):
             worst_speed = max(worst_speed, physics.max_point_speed())
         if i % 7 == 0:  # the shape queries cost more than a step
             worst_overlap = max(worst_overlap, physics.overlap())
-            worst_hook = max(
-                worst_hook,
-                max(abs(c) for s in physics.shapes[1:] for c in s.bb[:]),
-            )
+            worst_hook = max(worst_hook, physics.hook_extent())
         worst_disc = max(worst_disc, abs(info["disc_position"]).max())
         assert np.isfinite(obs).all()
         if terminated or truncated:

@@ -39,11 +39,21 @@ try:  # the same C functions as pymunk's public methods, without the wrapper ove
             "cpBodyLocalToWorld",
             "cpBodyGetPosition",
             "cpBodyGetAngle",
+            "cpSpaceNew",
+            "cpBodyNewStatic",
+            "cpSegmentShapeNew",
+            "cpCircleShapeNew",
+            "cpPolyShapeNew",
+            "cpGearJointNew",
+            "cpShapePointQuery",
         )
     )
 except ImportError:  # pragma: no cover - depends on the installed pymunk
     _lib = _ffi = None
     _FAST = False
+
+# pymunk.Transform.identity(), as pymunk.Poly passes it
+_IDENTITY = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
 
 __all__ = ["PhysicsConfig", "TablePhysics", "DISC", "HOOK"]
 
@@ -279,64 +289,138 @@ class TablePhysics:
                 self.push(*push)
 
     # -- building -------------------------------------------------------------------------
-    def _build(self, disc_xy, hook_xy, hook_angle, *, hook=True):
+    def _scene(self, disc_xy, hook_xy, hook_angle, hook):
+        """The scene, in the order it is built and added: space settings, walls (segments
+        of the static body), the disc, then the hook and its turn friction."""
         cfg = self.config
-        space = pymunk.Space(threaded=False)
-        space.gravity = (0.0, 0.0)
-        space.damping = math.exp(-cfg.linear_damping)
-        space.collision_slop = cfg.collision_slop
-        space.iterations = cfg.iterations
         w, r = cfg.wall_half_size, 0.5 * cfg.wall_thickness
         c = w + r
+        walls = (
+            ((-c - r, -c), (c + r, -c), r),
+            ((c, -c - r), (c, c + r), r),
+            ((c + r, c), (-c - r, c), r),
+            ((-c, c + r), (-c, -c - r), r),
+        )
+        disc = (cfg.disc_mass, self.disc_moment, disc_xy, cfg.disc_radius)
+        hook = (cfg.hook_mass, self.hook_moment, hook_xy, hook_angle,
+                self.hook_geometry.boxes) if hook else None  # fmt: skip
+        turn = cfg.hook_turn_friction if hook and cfg.hook_turn_friction > 0 else None
+        return math.exp(-cfg.linear_damping), walls, disc, hook, turn
+
+    def _build(self, disc_xy, hook_xy, hook_angle, *, hook=True):
+        """The scene with pymunk's public API: (space, bodies, shapes) of pymunk objects."""
+        cfg = self.config
+        damping, walls, (m, moment, xy, radius), hook, turn = self._scene(
+            disc_xy, hook_xy, hook_angle, hook
+        )
+        space = pymunk.Space(threaded=False)
+        space.gravity = (0.0, 0.0)
+        space.damping = damping
+        space.collision_slop = cfg.collision_slop
+        space.iterations = cfg.iterations
         static = space.static_body
-        walls = [
-            pymunk.Segment(static, (-c - r, -c), (c + r, -c), r),
-            pymunk.Segment(static, (c, -c - r), (c, c + r), r),
-            pymunk.Segment(static, (c + r, c), (-c - r, c), r),
-            pymunk.Segment(static, (-c, c + r), (-c, -c - r), r),
-        ]
-        disc = pymunk.Body(cfg.disc_mass, self.disc_moment)
-        disc.position = disc_xy
-        disc_shape = pymunk.Circle(disc, cfg.disc_radius)
+        walls = [pymunk.Segment(static, a, b, r) for a, b, r in walls]
+        disc = pymunk.Body(m, moment)
+        disc.position = xy
+        disc_shape = pymunk.Circle(disc, radius)
         space.add(*walls, disc, disc_shape)
         bodies = [disc]
         shapes = [disc_shape]
-        if hook:
-            body = pymunk.Body(cfg.hook_mass, self.hook_moment)
-            body.angle = hook_angle  # angle before position: pymunk rotates about the cog
-            body.position = hook_xy
-            boxes = [pymunk.Poly(body, box, radius=0.0) for box in self.hook_geometry.boxes]
+        if hook is not None:
+            m, moment, xy, angle, boxes = hook
+            body = pymunk.Body(m, moment)
+            body.angle = angle  # angle before position: pymunk rotates about the cog
+            body.position = xy
+            boxes = [pymunk.Poly(body, box, radius=0.0) for box in boxes]
             space.add(body, *boxes)
-            if cfg.hook_turn_friction > 0:
-                turn = pymunk.GearJoint(static, body, 0.0, 1.0)
-                turn.max_bias = 0.0  # friction only resists motion, never corrects position
-                turn.max_force = cfg.hook_turn_friction
-                space.add(turn)
+            if turn is not None:
+                joint = pymunk.GearJoint(static, body, 0.0, 1.0)
+                joint.max_bias = 0.0  # friction only resists motion, never corrects position
+                joint.max_force = turn
+                space.add(joint)
             bodies.append(body)
             shapes.extend(boxes)
         return space, bodies, shapes
 
+    def _build_raw(self, disc_xy, hook_xy, hook_angle, *, hook=True):
+        """The same scene through the cffi handle: the very calls, in the very order, that
+        pymunk's constructors and ``Space.add`` make (bodies before shapes), without their
+        Python objects (~10x cheaper). Returns a :class:`_RawScene`."""
+        cfg = self.config
+        damping, walls, (m, moment, xy, radius), hook, turn = self._scene(
+            disc_xy, hook_xy, hook_angle, hook
+        )
+        lib = _lib
+        scene = _RawScene(lib.cpSpaceNew())
+        space = scene.space
+        lib.cpSpaceSetGravity(space, (0.0, 0.0))
+        lib.cpSpaceSetDamping(space, damping)
+        lib.cpSpaceSetCollisionSlop(space, cfg.collision_slop)
+        lib.cpSpaceSetIterations(space, cfg.iterations)
+        static = scene.body(lib.cpBodyNewStatic())
+        lib.cpSpaceAddBody(space, static)
+        walls = [scene.shape(lib.cpSegmentShapeNew(static, a, b, r)) for a, b, r in walls]
+        disc = scene.body(lib.cpBodyNew(m, moment))
+        lib.cpBodySetPosition(disc, xy)
+        disc_shape = scene.shape(lib.cpCircleShapeNew(disc, radius, (0.0, 0.0)))
+        lib.cpSpaceAddBody(space, disc)
+        for shape in walls + [disc_shape]:
+            lib.cpSpaceAddShape(space, shape)
+        scene.dynamic.append(disc)
+        scene.hook_shapes = []
+        if hook is not None:
+            m, moment, xy, angle, boxes = hook
+            body = scene.body(lib.cpBodyNew(m, moment))
+            lib.cpBodySetAngle(body, angle)
+            lib.cpBodySetPosition(body, xy)
+            boxes = [scene.shape(lib.cpPolyShapeNew(body, len(box), box, _IDENTITY, 0.0))
+                     for box in boxes]  # fmt: skip
+            lib.cpSpaceAddBody(space, body)
+            for shape in boxes:
+                lib.cpSpaceAddShape(space, shape)
+            if turn is not None:
+                joint = scene.constraint(lib.cpGearJointNew(static, body, 0.0, 1.0))
+                lib.cpConstraintSetMaxBias(joint, 0.0)
+                lib.cpConstraintSetMaxForce(joint, turn)
+                lib.cpSpaceAddConstraint(space, joint)
+            scene.dynamic.append(body)
+            scene.hook_shapes = boxes
+        return scene
+
     def _calibrate_force(self) -> float:
         # The engine's own integrator (positions before velocities, damping per substep) decides
         # how far a unit force carries a free disc; the displacement is linear in the force.
-        space, (disc,), shapes = self._build((0.0, 0.0), None, 0.0, hook=False)
-        self.space, self.bodies, self.shapes = space, [disc], shapes
-        self._run(disc, (0.0, 0.0), 1.0, 0.0)
-        moved = disc.position.x
-        self.space = None
+        self._set_scene((0.0, 0.0), None, 0.0, hook=False)
+        self._run(self.bodies[0], (0.0, 0.0), 1.0, 0.0)
+        moved = self.disc_position()[0]
+        self.space = self.bodies = self.shapes = None
         return self.config.push_distance / moved
+
+    def _set_scene(self, disc_xy, hook_xy, hook_angle, *, hook=True):
+        if self.fast:
+            scene = self._build_raw(disc_xy, hook_xy, hook_angle, hook=hook)
+            # fast: the cpSpace / cpBody / hook cpShape handles stand in for pymunk's objects
+            self.space, self.bodies, self.shapes = scene, scene.dynamic, scene.hook_shapes
+        else:
+            self.space, self.bodies, self.shapes = self._build(
+                disc_xy, hook_xy, hook_angle, hook=hook
+            )
+            self.shapes = self.shapes[1:]
+        self._handles = self.bodies if self.fast else [b._body for b in self.bodies]
 
     def place(self, disc_xy, hook_xy, hook_angle, disc_angle=0.0) -> None:
         """Start afresh: disc centre at ``disc_xy``, hook centre of mass at ``hook_xy`` with
         angle ``hook_angle`` [rad], everything at rest, in a newly built space."""
-        self.space, self.bodies, self.shapes = self._build(
+        self._set_scene(
             (float(disc_xy[0]), float(disc_xy[1])),
             (float(hook_xy[0]), float(hook_xy[1])),
             float(hook_angle),
         )
         if disc_angle:
-            self.bodies[0].angle = float(disc_angle)
-        self._handles = [b._body for b in self.bodies]
+            if self.fast:
+                _lib.cpBodySetAngle(self._handles[0], float(disc_angle))
+            else:
+                self.bodies[0].angle = float(disc_angle)
         self._history = [(disc_xy, hook_xy, hook_angle, disc_angle)]
 
     # -- acting ---------------------------------------------------------------------------
@@ -344,7 +428,7 @@ class TablePhysics:
         cfg = self.config
         dt = cfg.dt
         if self.fast:
-            handle, space = body._body, self.space._space
+            handle, space = body, self.space.space
             step, apply, to_world = (
                 _lib.cpSpaceStep,
                 _lib.cpBodyApplyForceAtWorldPoint,
@@ -417,13 +501,91 @@ class TablePhysics:
         reach = (cfg.disc_radius, cfg.hook_long)  # hook_long bounds every hook point's lever
         speed = 0.0
         for body, lever in zip(self.bodies, reach, strict=False):
-            v = body.velocity
-            speed = max(speed, math.hypot(v.x, v.y) + abs(body.angular_velocity) * lever)
+            if self.fast:
+                v, w = _lib.cpBodyGetVelocity(body), _lib.cpBodyGetAngularVelocity(body)
+            else:
+                v, w = body.velocity, body.angular_velocity
+            speed = max(speed, math.hypot(v.x, v.y) + abs(w) * lever)
         return speed
 
     def overlap(self) -> float:
         """Deepest penetration [m] between the disc and the hook (0 if they do not touch)."""
-        centre = self.bodies[0].position
         radius = self.config.disc_radius
         # Circle against polygon: the depth is the radius minus the centre's signed distance.
-        return max([0.0] + [radius - box.point_query(centre).distance for box in self.shapes[1:]])
+        if self.fast:
+            centre, info = _lib.cpBodyGetPosition(self._handles[0]), _ffi.new("cpPointQueryInfo *")
+            depths = [radius - _lib.cpShapePointQuery(box, centre, info) for box in self.shapes]
+        else:
+            centre = self.bodies[0].position
+            depths = [radius - box.point_query(centre).distance for box in self.shapes]
+        return max([0.0] + depths)
+
+    def hook_extent(self) -> float:
+        """Largest |x| or |y| [m] of the hook's bounding boxes (the walls are at
+        ``wall_half_size``)."""
+        if self.fast:
+            bbs = [_lib.cpShapeGetBB(box) for box in self.shapes]
+            return max(max(abs(b.l), abs(b.b), abs(b.r), abs(b.t)) for b in bbs)
+        return max(abs(c) for box in self.shapes for c in box.bb[:])
+
+    def set_pose(self, disc_xy, hook_xy, hook_angle) -> None:
+        """Move both bodies to a configuration at rest in the current space (for planners that
+        try actions on a model; unlike :meth:`place` this keeps the space and its history)."""
+        disc, hook = self.bodies
+        if self.fast:
+            lib, space = _lib, self.space.space
+            lib.cpBodySetAngle(disc, 0.0)
+            lib.cpBodySetPosition(disc, tuple(disc_xy))
+            lib.cpBodySetVelocity(disc, (0.0, 0.0))
+            lib.cpBodySetAngularVelocity(disc, 0.0)
+            lib.cpBodySetAngle(hook, hook_angle)
+            lib.cpBodySetPosition(hook, tuple(hook_xy))
+            lib.cpBodySetVelocity(hook, (0.0, 0.0))
+            lib.cpBodySetAngularVelocity(hook, 0.0)
+            lib.cpSpaceReindexShapesForBody(space, disc)
+            lib.cpSpaceReindexShapesForBody(space, hook)
+            return
+        disc.angle = 0.0
+        disc.position = tuple(disc_xy)
+        disc.velocity = (0.0, 0.0)
+        disc.angular_velocity = 0.0
+        hook.angle = hook_angle
+        hook.position = tuple(hook_xy)
+        hook.velocity = (0.0, 0.0)
+        hook.angular_velocity = 0.0
+        self.space.reindex_shapes_for_body(disc)
+        self.space.reindex_shapes_for_body(hook)
+
+
+class _RawScene:
+    """Chipmunk objects made through the cffi handle, freed together when the scene is dropped
+    (the space first: destroying it touches its bodies)."""
+
+    def __init__(self, space):
+        self.space = space
+        self.bodies, self.shapes, self.constraints = [], [], []
+        self.dynamic, self.hook_shapes = [], []
+
+    def body(self, handle):
+        self.bodies.append(handle)
+        return handle
+
+    def shape(self, handle):
+        self.shapes.append(handle)
+        return handle
+
+    def constraint(self, handle):
+        self.constraints.append(handle)
+        return handle
+
+    def __del__(self):
+        lib = _lib
+        if lib is None:  # pragma: no cover - interpreter shutdown
+            return
+        lib.cpSpaceFree(self.space)
+        for shape in self.shapes:
+            lib.cpShapeFree(shape)
+        for joint in self.constraints:
+            lib.cpConstraintFree(joint)
+        for body in self.bodies:
+            lib.cpBodyFree(body)

@@ -103,18 +103,7 @@ class ScriptedController:
     # -- model ----------------------------------------------------------------------------
     def _set(self, state):
         (dx, dy), (hx, hy, angle) = state
-        disc, hook = self.physics.bodies
-        disc.angle = 0.0
-        disc.position = (dx, dy)
-        disc.velocity = (0.0, 0.0)
-        disc.angular_velocity = 0.0
-        hook.angle = angle
-        hook.position = (hx, hy)
-        hook.velocity = (0.0, 0.0)
-        hook.angular_velocity = 0.0
-        space = self.physics.space
-        space.reindex_shapes_for_body(disc)
-        space.reindex_shapes_for_body(hook)
+        self.physics.set_pose((dx, dy), (hx, hy), angle)
 
     def _points(self, state):
         (dx, dy), (x, y, angle) = state
