@@ -127,7 +127,7 @@ solver_iterations
     replays the episode's pushes and continues bit-identically to the original.
 
     Cost: a rest or an unreachable pick runs no physics and only updates the pick (~1-2 us); a
-    push is ~10 substeps of Chipmunk (~10-15 us); a reset builds a fresh space (~0.15 ms).
+    push is ~10 substeps of Chipmunk (~10-15 us); a reset builds a fresh space (~0.05 ms).
     :meth:`step_into` is :meth:`step` without the info dict and the observation copy, for
     training loops. See benchmarks/bench_env.py and benchmarks/bench_learning_unit.py.
 
@@ -257,7 +257,6 @@ solver_iterations
         self._hook_local = geometry.points  # H, K, E in the hook's body frame
         self._pick_local = ((0.0, 0.0), (0.0, 0.0)) + geometry.points
         n_obs = 12 if self.include_goal_distance else 11
-        self._n_obs = n_obs
         far = 2.0 * math.sqrt(2.0) * wall_half_size  # no two points inside the walls are farther
         high = np.array([far] * 6 + [1.0] * 5 + [far] * (n_obs - 11), dtype=np.float64)
         self.observation_space = spaces.Box(0.0, high, dtype=np.float64)

@@ -16,7 +16,9 @@ example.
 
 Speed: the substep loop calls Chipmunk through pymunk's own cffi handle (``pymunk._chipmunk_cffi``),
 which is 2-3x cheaper per call than the public wrappers and calls the very same C functions, so
-both paths give bit-identical trajectories (a test checks it). If that private module is missing in
+both paths give bit-identical trajectories (a test checks it). The space of every episode is built
+through the same handle too, with the very calls, in the same order, that pymunk's constructors
+make (5x cheaper than creating pymunk's Python objects). If that private module is missing in
 some pymunk version, the public API is used instead.
 """
 
@@ -237,7 +239,8 @@ class TablePhysics:
 
     Notes
     -----
-    :meth:`place` builds a fresh ``Space`` every time (~0.1 ms): a reused space keeps cached
+    :meth:`place` builds a fresh space every time (~30 us in fast mode, through the cffi handle;
+    ~0.15 ms with pymunk's objects): a reused space keeps cached
     contact impulses and a spatial index shaped by its history, and would not replay
     bit-identically. For the same reason a pickled (or ``copy.deepcopy``-ed) ``TablePhysics``
     stores the episode's placement and the pushes made since, and its copy replays them in a
@@ -245,7 +248,10 @@ class TablePhysics:
     original (at the cost of up to one episode of pushes when it is made).
 
     Bodies: the disc's position is its centre D; the hook's position is its centre of mass, and
-    its points H, K, E are given by :attr:`hook_geometry`.
+    its points H, K, E are given by :attr:`hook_geometry`. After :meth:`place`, ``space``,
+    ``bodies`` (disc, hook) and ``shapes`` (the hook's two boxes) are pymunk objects with
+    ``fast=False`` and Chipmunk handles (cffi pointers) in fast mode; the methods here work with
+    either.
 
     Examples
     --------
