@@ -18,7 +18,8 @@ learning unit's steps (500,000 plus its 26 x 100 evaluation episodes at their st
 length) over this tree's measured rate for its scenario and representation, plus the MI units
 (their committed ``seconds``, or with ``--mi`` one MI unit timed in each tree, scaled), divided
 by 2 cores. The same projection made with the base tree's rates is printed next to the sum of
-the committed units' ``seconds`` (measured by that code), as a check of the method.
+the committed units' ``seconds`` (measured by that code), as a check of the method, and the
+committed total scaled by the ratio of the two projections (which cancels the machine's load).
 """
 
 from __future__ import annotations
@@ -166,8 +167,14 @@ def main(argv=None) -> int:
     print(f"paper-scale grid ({len(learn_units)} learning + {n_mi} MI units): committed units' "
           f"seconds sum to {learn_seconds + sum(mi_seconds):,.0f} core-s; projected from this "
           f"run's rates: base {grid_base:,.0f} core-s, current {grid_cur:,.0f} core-s")  # fmt: skip
+    mi_note = "scaled by the measured MI ratio" if args.mi else "at their committed seconds"
     print(f"projected wall time of the grid on 2 cores: {grid_cur / 2 / 3600:.2f} h "
-          f"(goal <= 1 h; MI units {'scaled by the measured MI ratio' if args.mi else 'at their committed seconds'})")  # fmt: skip  # noqa: E501
+          f"(goal <= 1 h; MI units {mi_note})")  # fmt: skip
+    # The machine's load differs between this run and the committed one: scale the committed
+    # total by this run's current / base projection instead.
+    scaled = (learn_seconds + sum(mi_seconds)) * grid_cur / grid_base
+    print(f"committed seconds x (current / base projection): {scaled:,.0f} core-s, "
+          f"{scaled / 2 / 3600:.2f} h on 2 cores")  # fmt: skip
     return 0 if identical else 1
 
 
