@@ -290,9 +290,10 @@ def test_copy_mid_episode_continues_bit_identically(how):
     env = MediatedInteractionEnv(frame="disc_hook_fixpoint", scenario="mixed")
     env.reset(seed=12)
     rng = np.random.default_rng(3)
+    pushes = 0
     for a in rng.integers(0, N_ACTIONS, size=40).tolist():  # pushes, contacts, noise
-        env.step(a)
-    assert len(env.physics._history) > 5
+        pushes += env.step(a)[4]["pick"] != "center"
+    assert pushes > 5
     clone = copy.deepcopy(env) if how == "deepcopy" else pickle.loads(pickle.dumps(env))
     actions = rng.integers(0, N_ACTIONS, size=400).tolist()  # across episode ends
     assert _trajectory(clone, actions).tobytes() == _trajectory(env, actions).tobytes()
