@@ -2,8 +2,8 @@
 
 Continuous controlled systems s' = s + b(s) D[c, a] + noise (``infocontrol.testing.
 DisplacementSystem``) with uniformly random actions, whose M = I(A; S' | S) is known by a
-Monte Carlo of the exact posterior (standard error printed, < 1e-4 nats at 10^7 draws, except
-where printed). Two parts:
+Monte Carlo of the exact posterior (its standard error is printed: 1-2e-4 nats at 10^7 draws).
+Three parts:
 
 1. errors: relative error of ``ic.knn_control_information`` (k = 3, 5, 10) and of the best
    cell-based estimate (Voronoi cells at 20 samples per cell, every estimator x correction of
