@@ -1,13 +1,13 @@
 """Environment steps per second of the mediated-interaction domain against a bare pymunk loop.
 
-The peer is the least any environment on this scene must do: a bare loop that replays the very
-same pushes (body, point, force) on the same scene, with the same substeps and force calls, and
-rebuilds the space at the same episode starts, but computes no frame, observation, noise, reward or
-info. It is measured twice: with pymunk's public API (what a user writes) and with the raw cffi
-calls the environment uses (the floor). The environment's rate is reported per core (one process)
-and as a fraction of each bare loop, measured in the same run.
+The peer is the least any environment on this scene must do: a bare loop that replays the very same
+pushes (body, point, force) and turns (held point, torque; world v2) on the same scene, with the
+same substeps and force calls, and rebuilds the space at the same episode starts, but computes no
+frame, observation, noise, reward or info. It is measured twice: with pymunk's public API (what a
+user writes) and with the raw cffi calls the environment uses (the floor). The environment's rate
+is reported per core (one process) and as a fraction of each bare loop, measured in the same run.
 
-    python benchmarks/bench_env.py [--steps 100000] [--frame world] [--scenario mixed]
+    python benchmarks/bench_env.py [--steps 100000] [--frame world] [--scenario mixed] [--world v2]
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ def record(env, seed, actions):
     """Run the env once (untimed) and record every placement and push it made."""
     events = []
     physics = env.physics
-    place, push = physics.place, physics.push
+    place, push, turn = physics.place, physics.push, physics.turn
 
     def recording_place(disc_xy, hook_xy, angle):
         events.append(("place", disc_xy, hook_xy, angle))
@@ -41,11 +41,15 @@ def record(env, seed, actions):
         events.append(("push", body, point, fx, fy))
         push(body, point, fx, fy)
 
-    physics.place, physics.push = recording_place, recording_push
+    def recording_turn(index, sign):
+        events.append(("turn", index, sign * physics.turn_torques[index]))
+        turn(index, sign)
+
+    physics.place, physics.push, physics.turn = recording_place, recording_push, recording_turn
     try:
         run_env(env, seed, actions)
     finally:
-        del physics.place, physics.push
+        del physics.place, physics.push, physics.turn
     return events
 
 
@@ -100,6 +104,9 @@ def run_bare(physics, events, raw):
             space, bodies = build_bare(physics, *event[1:])
             handle = space._space
             continue
+        if event[0] == "turn":
+            bare_turn(space, bodies[1], physics.hook_geometry.points[event[1]], event[2], cfg, raw)
+            continue
         _, body_index, point, fx, fy = event
         body = bodies[body_index]
         if raw:
@@ -124,6 +131,33 @@ def run_bare(physics, events, raw):
                 space.step(dt)
 
 
+def bare_turn(space, hook, local, torque, cfg, raw):
+    """A turn: a pivot holding the point, the torque for n_push substeps, settle, let go."""
+    import pymunk
+
+    pin = pymunk.PivotJoint(space.static_body, hook, hook.local_to_world(local), local)
+    space.add(pin)
+    h = cfg.dt / cfg.turn_substeps
+    n_push, n_settle = cfg.n_push * cfg.turn_substeps, cfg.n_settle * cfg.turn_substeps
+    if raw:
+        b, handle = hook._body, space._space
+        step, set_torque = _lib.cpSpaceStep, _lib.cpBodySetTorque
+        for _ in range(n_push):
+            set_torque(b, torque)
+            step(handle, h)
+        pin.max_bias = 0.0
+        for _ in range(n_settle):
+            step(handle, h)
+    else:
+        for _ in range(n_push):
+            hook.torque = torque
+            space.step(h)
+        pin.max_bias = 0.0
+        for _ in range(n_settle):
+            space.step(h)
+    space.remove(pin)
+
+
 def best_of(repeats, fn):
     times = []
     for _ in range(repeats):
@@ -139,18 +173,23 @@ def main():
     parser.add_argument("--frame", default="world")
     parser.add_argument("--scenario", default="mixed")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--world", default="v2")
     args = parser.parse_args()
 
-    env = MediatedInteractionEnv(frame=args.frame, scenario=args.scenario)
+    env = MediatedInteractionEnv(frame=args.frame, scenario=args.scenario, world=args.world)
     actions = np.random.default_rng(0).integers(0, 17, size=args.steps).tolist()
     events = record(env, 0, actions)
     n_push = sum(e[0] == "push" for e in events)
-    n_place = len(events) - n_push
+    n_turn = sum(e[0] == "turn" for e in events)
+    n_place = len(events) - n_push - n_turn
 
     import gymnasium
 
     wrapped = gymnasium.make(
-        "infocontrol/MediatedInteraction-v0", frame=args.frame, scenario=args.scenario
+        "infocontrol/MediatedInteraction-v0",
+        frame=args.frame,
+        scenario=args.scenario,
+        world=args.world,
     )
     t_env = best_of(args.repeats, lambda: run_env(env, 0, actions))
     t_made = best_of(args.repeats, lambda: run_env(wrapped, 0, actions))
@@ -159,8 +198,10 @@ def main():
     cfg = env.physics.config
     n = args.steps
     print(
-        f"mediated-interaction env, frame={args.frame}, scenario={args.scenario}, {n} random "
-        f"actions ({n_push} pushes, {n - n_push} no-ops, {n_place} episodes), "
+        f"mediated-interaction env, world={args.world}, frame={args.frame}, "
+        f"scenario={args.scenario}, {n} random actions ({n_push} pushes, {n_turn} turns of "
+        f"{cfg.turn_substeps} engine steps per substep, {n - n_push - n_turn} no-ops, "
+        f"{n_place} episodes), "
         f"{cfg.n_push}+{cfg.n_settle} substeps of {cfg.dt} s; best of {args.repeats}, one core"
     )
     print(f"  env.step (unwrapped)         {n / t_env:10,.0f} steps/s")

@@ -272,9 +272,11 @@ def unit_seed(seed: int, *key: int) -> np.random.SeedSequence:
 
 
 def make_env(cfg: dict, frame: str, scenario: str):
+    # The committed results are of world v1; configurations without a "world" are v1 runs.
     return MediatedInteractionEnv(
         frame=frame,
         scenario=scenario,
+        world=cfg.get("world", "v1"),
         action_noise=cfg["action_noise"],
         max_steps=cfg["max_steps"],
     )

@@ -27,7 +27,7 @@ from domains.mediated import FRAMES, SCENARIOS, MediatedInteractionEnv  # noqa: 
 
 
 def random_episodes(frame, scenario, n_episodes, seed):
-    env = MediatedInteractionEnv(frame=frame, scenario=scenario)
+    env = MediatedInteractionEnv(frame=frame, scenario=scenario, world="v1")  # the v1 table
     walk_seed, env_seed = np.random.SeedSequence(seed).spawn(2)
     rng = np.random.default_rng(walk_seed)
     env.reset(seed=int(env_seed.generate_state(1)[0]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import operator
+from types import MappingProxyType
 
 import gymnasium
 import numpy as np
@@ -12,13 +13,27 @@ from gymnasium import spaces
 from .frames import FRAMES, PICKS, Frame, salient_points
 from .physics import DISC, HOOK, PhysicsConfig, TablePhysics
 
-__all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "action_meaning"]
+__all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "WORLDS", "action_meaning"]
 
 SCENARIOS = ("single", "mediated", "mixed")
 N_ACTIONS = 17
 _DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
 _ONE_HOT = [[1.0 if i == k else 0.0 for i in range(5)] for k in range(5)]
 _BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
+_HOOK_PICKS = ("hook_tip", "corner", "hook_end")
+
+#: The worlds as named presets: frozen constructor values of :class:`MediatedInteractionEnv`
+#: (an explicit argument overrides its preset value). ``v1`` is the world of DOMAIN.md, kept
+#: bit for bit; ``v2`` (the default) adds a half turn about the held hook end, frozen by the
+#: calibration study ``paper/calibrate_world.py`` (reasons: paper/DOMAIN_CHANGES.md).
+WORLDS = MappingProxyType(
+    {
+        "v1": MappingProxyType({"turn_picks": (), "turn_angle": math.pi, "turn_substeps": 8}),
+        "v2": MappingProxyType(
+            {"turn_picks": ("hook_end",), "turn_angle": math.pi, "turn_substeps": 8}
+        ),
+    }
+)
 
 
 def action_meaning(action: int) -> tuple[str, str]:
@@ -71,6 +86,9 @@ class MediatedInteractionEnv(gymnasium.Env):
     ----------
     frame : str or Frame, default "world"
         The action set: one of :data:`FRAMES` or a user :class:`Frame`.
+    world : {"v2", "v1"}, default "v2"
+        The preset (:data:`WORLDS`) that supplies ``turn_picks``, ``turn_angle`` and
+        ``turn_substeps`` when they are not given.
     scenario : {"single", "mediated", "mixed"}, default "mixed"
         ``single``: disc and hook inside the range; ``mediated``: hook inside, disc outside it at
         ``interaction_radius < |D| <= interaction_radius + mediated_band``; ``mixed``: either, with
@@ -91,6 +109,18 @@ class MediatedInteractionEnv(gymnasium.Env):
         Append |D - O| to the observation (12 values instead of 11).
     placement_clearance : float, default 0.02
         Minimum gap [m] between disc and hook at the start of an episode.
+    turn_picks : tuple of str, optional
+        Hook picks (of ``hook_tip``, ``corner``, ``hook_end``; at most two, so that the frame
+        defines at least 12 of the 16 push actions) whose ``+e2`` / ``-e2`` actions are turns
+        instead of pushes: the picked point is held and the hook turned about it,
+        counter-clockwise for ``+e2``, clockwise for ``-e2``, whatever the frame. World preset:
+        ``()`` in v1, ``("hook_end",)`` in v2.
+    turn_angle : float, optional
+        How far a turn rotates a free hook [rad], in (0, pi]; the torque is calibrated from it.
+        World preset: pi.
+    turn_substeps : int, optional
+        Engine steps per substep during a turn (finer steps for the fast-moving far end).
+        World preset: 8.
     dt, n_push, n_settle, linear_damping, push_distance, wall_half_size, disc_radius, hook_long, \
 hook_short, hook_thickness, density, hook_mass_ratio, hook_turn_friction, collision_slop, \
 solver_iterations
@@ -105,12 +135,13 @@ solver_iterations
 
     Notes
     -----
-    Actions (a public contract): 0 is rest; ``1 + 4*k + j`` picks ``k`` in (disc, hook_tip,
-    corner, hook_end) and pushes along ``j`` in (+e1, -e1, +e2, -e2) of the frame, computed at the
-    start of the action with the executed pick as fixpoint P. The force is fixed in the world for
-    the action, applied at a point fixed on the body, and calibrated so that a free disc moves
-    ``push_distance``. Picking a location outside the range does nothing but set the pick to
-    ``center``; a no-op runs no physics (the objects are at rest).
+    Actions (a public contract): 0 is rest; ``1 + 4*k + j`` picks ``k`` in (disc, hook_tip, corner,
+    hook_end) and pushes along ``j`` in (+e1, -e1, +e2, -e2) of the frame, computed at the start of
+    the action with the executed pick as fixpoint P; for a pick in ``turn_picks``, ``+e2`` /
+    ``-e2`` turn the hook about the held pick instead (:meth:`action_kind`). The force is fixed in
+    the world for the action, applied at a point fixed on the body, and calibrated so that a free
+    disc moves ``push_distance``. Picking a location outside the range does nothing but set the
+    pick to ``center``; a no-op runs no physics (the objects are at rest).
 
     Observation (11 floats): the distances |H-D|, |K-D|, |E-D|, |H-O|, |K-O|, |E-O| [m], then a
     one-hot of the current pick in the order (center, disc, hook_tip, corner, hook_end); with
@@ -149,6 +180,7 @@ solver_iterations
         frame: str | Frame = "world",
         scenario: str = "mixed",
         *,
+        world: str = "v2",
         action_noise: float = 0.1,
         max_steps: int = 100,
         interaction_radius: float = 2.0,
@@ -157,6 +189,9 @@ solver_iterations
         goal_reward: float = 10.0,
         include_goal_distance: bool = False,
         placement_clearance: float = 0.02,
+        turn_picks: tuple[str, ...] | None = None,
+        turn_angle: float | None = None,
+        turn_substeps: int | None = None,
         dt: float = 0.05,
         n_push: int = 5,
         n_settle: int = 5,
@@ -192,6 +227,32 @@ solver_iterations
                 f"Got {scenario!r} instead."
             )
         self.scenario = scenario
+        if not isinstance(world, str) or world not in WORLDS:
+            raise ValueError(
+                f"The 'world' parameter of {owner} must be one of {tuple(WORLDS)}. "
+                f"Got {world!r} instead."
+            )
+        self.world = world
+        preset = WORLDS[world]
+        turn_picks = preset["turn_picks"] if turn_picks is None else turn_picks
+        turn_angle = preset["turn_angle"] if turn_angle is None else turn_angle
+        turn_substeps = preset["turn_substeps"] if turn_substeps is None else turn_substeps
+        self.turn_picks = _check_turn_picks(turn_picks)
+        turn_angle = _check_float(turn_angle, "turn_angle", 0.0, math.pi)
+        if turn_angle == 0.0:
+            raise ValueError(
+                f"The 'turn_angle' parameter of {owner} must be a float in the range (0, pi]. "
+                f"Got {turn_angle!r} instead."
+            )
+        if (
+            not isinstance(turn_substeps, int | np.integer)
+            or isinstance(turn_substeps, bool)
+            or turn_substeps < 1
+        ):
+            raise ValueError(
+                f"The 'turn_substeps' parameter of {owner} must be an int in the range "
+                f"[1, inf). Got {turn_substeps!r} instead."
+            )
         self.action_noise = _check_float(action_noise, "action_noise", 0.0, 1.0)
         if not isinstance(max_steps, int | np.integer) or isinstance(max_steps, bool):
             raise TypeError(
@@ -233,6 +294,8 @@ solver_iterations
             hook_turn_friction=hook_turn_friction,
             collision_slop=collision_slop,
             iterations=solver_iterations,
+            turn_angle=turn_angle,
+            turn_substeps=int(turn_substeps),
         )
         if self.goal_radius >= self.interaction_radius:
             raise ValueError(
@@ -251,6 +314,12 @@ solver_iterations
         geometry = self.physics.hook_geometry
         self._hook_local = geometry.points  # H, K, E in the hook's body frame
         self._pick_local = ((0.0, 0.0), (0.0, 0.0)) + geometry.points
+        # Per action: None (rest or a push) or the turn's (hook point index, sign).
+        self._turns = [None] * N_ACTIONS
+        for name in self.turn_picks:
+            k = 1 + _HOOK_PICKS.index(name)  # index into (disc, hook_tip, corner, hook_end)
+            self._turns[1 + 4 * k + 2] = (k - 1, 1.0)
+            self._turns[1 + 4 * k + 3] = (k - 1, -1.0)
         n_obs = 12 if self.include_goal_distance else 11
         far = 2.0 * math.sqrt(2.0) * wall_half_size  # no two points inside the walls are farther
         high = np.array([far] * 6 + [1.0] * 5 + [far] * (n_obs - 11), dtype=np.float64)
@@ -399,21 +468,12 @@ solver_iterations
             target = (disc, disc, tip, corner, end)[k]
             if target[0] * target[0] + target[1] * target[1] <= self._reach2:
                 pick = k
-                points = salient_points(disc, tip, corner, end, centroid, k)
-                body_angle = self.physics.disc_angle() if k == 1 else angle
-                e1x, e1y, e2x, e2y = self.frame.directions(points, body_angle)
-                j = (a - 1) % 4
-                f = self.physics.push_force
-                if j == 0:
-                    fx, fy = f * e1x, f * e1y
-                elif j == 1:
-                    fx, fy = -f * e1x, -f * e1y
-                elif j == 2:
-                    fx, fy = f * e2x, f * e2y
+                turn = self._turns[a]
+                if turn is None:
+                    self._push(k, (a - 1) % 4)
                 else:
-                    fx, fy = -f * e2x, -f * e2y
-                self.physics.push(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
-                self._read_state()
+                    self.physics.turn(*turn)
+                    self._read_state()
         self._pick = pick
         self._steps += 1
         dx, dy = self._state[0]
@@ -421,6 +481,57 @@ solver_iterations
         truncated = not success and self._steps >= self.max_steps
         reward = self.goal_reward if success else 0.0
         return self._observation(), reward, success, truncated, self._info(a, noise, success)
+
+    def _push(self, k, j):
+        """Push pick ``k`` along direction ``j`` of the frame (+e1, -e1, +e2, -e2), then read."""
+        disc, tip, corner, end, centroid, angle = self._state
+        points = salient_points(disc, tip, corner, end, centroid, k)
+        body_angle = self.physics.disc_angle() if k == 1 else angle
+        e1x, e1y, e2x, e2y = self.frame.directions(points, body_angle)
+        f = self.physics.push_force
+        if j == 0:
+            fx, fy = f * e1x, f * e1y
+        elif j == 1:
+            fx, fy = -f * e1x, -f * e1y
+        elif j == 2:
+            fx, fy = f * e2x, f * e2y
+        else:
+            fx, fy = -f * e2x, -f * e2y
+        self.physics.push(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
+        self._read_state()
+
+    def action_kind(self, action: int) -> str:
+        """What an action does in this world: ``"rest"``, ``"disc_push"``, ``"hook_push"`` or
+        ``"hook_turn"`` (a pick in ``turn_picks``, direction +e2 or -e2).
+
+        Parameters
+        ----------
+        action : int
+            An action number in [0, 16].
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        ValueError
+            If ``action`` is outside [0, 16].
+
+        Examples
+        --------
+        >>> env = MediatedInteractionEnv(world="v2")
+        >>> env.action_kind(15), env.action_kind(16), env.action_kind(13)
+        ('hook_turn', 'hook_turn', 'hook_push')
+        >>> MediatedInteractionEnv(world="v1").action_kind(15)
+        'hook_push'
+        """
+        pick, _ = action_meaning(action)
+        if pick == "center":
+            return "rest"
+        if pick == "disc":
+            return "disc_push"
+        return "hook_push" if self._turns[action] is None else "hook_turn"
 
     def _observation(self):
         (dx, dy), (hx, hy), (kx, ky), (ex, ey), _, _ = self._state
@@ -492,6 +603,24 @@ def _check_float(value, name, low, high=math.inf):
             f"Got {value!r} instead."
         )
     return value
+
+
+def _check_turn_picks(value):
+    message = (
+        "The 'turn_picks' parameter of MediatedInteractionEnv must be a tuple of at most two "
+        f"distinct names from {_HOOK_PICKS} (the frame must define at least 12 of the 16 push "
+        f"actions). Got {value!r} instead."
+    )
+    if isinstance(value, str) or not isinstance(value, tuple | list):
+        raise ValueError(message)
+    picks = tuple(value)
+    if (
+        len(picks) > 2
+        or len(set(picks)) != len(picks)
+        or any(not isinstance(p, str) or p not in _HOOK_PICKS for p in picks)
+    ):
+        raise ValueError(message)
+    return tuple(sorted(picks, key=_HOOK_PICKS.index))
 
 
 def _point_segment_distance(p, a, b):

@@ -4,7 +4,8 @@ The world is seen from above: no gravity, four thick walls around |x|, |y| <= 4 
 friction that brings every object to rest before an action ends (the perception has no velocities,
 so the task is only Markov if motion stops when the push stops). One action is ``n_push`` substeps
 of ``space.step(dt)`` with a constant force at a point fixed on the pushed body, followed by
-``n_settle`` substeps without force.
+``n_settle`` substeps without force. A turn (world ``v2``) holds one hook point fixed and applies
+a torque about it instead (:meth:`TablePhysics.turn`).
 
 Friction is viscous (``Space.damping``, the same rate for translation and rotation), as
 ``linearDamping`` / ``angularDamping`` in a top-down Box2D world such as the paper's. It has no
@@ -39,6 +40,7 @@ try:  # the same C functions as pymunk's public methods, without the wrapper ove
             "cpBodyLocalToWorld",
             "cpBodyGetPosition",
             "cpBodyGetAngle",
+            "cpBodySetTorque",
         )
     )
 except ImportError:  # pragma: no cover - depends on the installed pymunk
@@ -94,6 +96,13 @@ class PhysicsConfig:
         Allowed overlap [m] (pymunk's default 0.1 is far too large for these sizes).
     iterations : int
         Chipmunk solver iterations per substep.
+    turn_angle : float
+        How far a turn (:meth:`TablePhysics.turn`) rotates a free hook about the held point
+        [rad], in (0, pi]; the torque is calibrated from it against the engine itself, per hook
+        point (:attr:`TablePhysics.turn_torques`). Used only by worlds with turn actions.
+    turn_substeps : int
+        Each substep of a turn is split into this many engine steps, so that no hook point moves
+        more than ~0.12 m per engine step even in a half turn (a point 1.5 m from the held one).
     """
 
     dt: float = 0.05
@@ -112,6 +121,8 @@ class PhysicsConfig:
     hook_turn_friction: float = 3.0
     collision_slop: float = 0.005
     iterations: int = 10
+    turn_angle: float = math.pi
+    turn_substeps: int = 8
 
     @property
     def disc_mass(self) -> float:
@@ -154,7 +165,17 @@ class PhysicsConfig:
                 "The 'hook_turn_friction' parameter of PhysicsConfig must be a float in the "
                 f"range [0, inf). Got {self.hook_turn_friction!r} instead."
             )
-        for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1)):
+        if not (
+            isinstance(self.turn_angle, int | float)
+            and not isinstance(self.turn_angle, bool)
+            and 0.0 < self.turn_angle <= math.pi
+        ):
+            raise ValueError(
+                "The 'turn_angle' parameter of PhysicsConfig must be a float in the range "
+                f"(0, pi]. Got {self.turn_angle!r} instead."
+            )
+        for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1),
+                          ("turn_substeps", 1)):  # fmt: skip
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 raise ValueError(
@@ -258,6 +279,7 @@ class TablePhysics:
         self.space = None
         self._vectors = _ffi.new("cpVect[2]") if self.fast else None
         self.push_force = self._calibrate_force()
+        self._turn_torques = None  # calibrated on first use: worlds without turns never pay
 
     def __getstate__(self):
         # cffi handles cannot be pickled: keep the configuration and rebuild the space from it.
@@ -326,6 +348,37 @@ class TablePhysics:
         self.space = None
         return self.config.push_distance / moved
 
+    @property
+    def turn_torques(self) -> tuple[float, float, float]:
+        """The torques [N m] that turn a free hook held at H, K, E by ``turn_angle``.
+
+        Found by the secant method on the engine itself (the hook alone, the disc parked in a
+        far corner); the friction makes the angle slightly nonlinear in the torque, so a few
+        iterations are needed. Computed once, on the first turn."""
+        if self._turn_torques is None:
+            probe = TablePhysics(self.config, fast=self.fast)  # leaves this episode untouched
+            self._turn_torques = tuple(probe._calibrate_turn(p) for p in self.hook_geometry.points)
+        return self._turn_torques
+
+    def _calibrate_turn(self, local_point) -> float:
+        target = self.config.turn_angle
+        corner = self.config.wall_half_size - 2.0 * self.config.disc_radius
+
+        def angle_for(torque):
+            self.place((corner, corner), (0.0, 0.0), 0.0)
+            self._turn(local_point, torque)
+            return self.bodies[1].angle
+
+        t0, t1 = 10.0, 100.0
+        a0, a1 = angle_for(t0), angle_for(t1)
+        for _ in range(20):
+            if abs(a1 - target) < 1e-12 or a1 == a0:
+                break
+            t0, a0, t1 = t1, a1, t1 + (target - a1) * (t1 - t0) / (a1 - a0)
+            a1 = angle_for(t1)
+        self.space = None
+        return t1
+
     def place(self, disc_xy, hook_xy, hook_angle, disc_angle=0.0) -> None:
         """Start afresh: disc centre at ``disc_xy``, hook centre of mass at ``hook_xy`` with
         angle ``hook_angle`` [rad], everything at rest, in a newly built space."""
@@ -366,6 +419,43 @@ class TablePhysics:
                 space.step(dt)
             for _ in range(cfg.n_settle):
                 space.step(dt)
+
+    def _turn(self, local_point, torque):
+        cfg = self.config
+        space, body = self.space, self.bodies[1]
+        # The held point: a pivot to the static body at the point's current place. Its drift
+        # correction acts only while the torque does; in the settle phase it would leave a
+        # correcting velocity behind (~0.04 m/s), so it is switched off there.
+        pin = pymunk.PivotJoint(space.static_body, body, body.local_to_world(local_point),
+                                local_point)  # fmt: skip
+        space.add(pin)
+        h = cfg.dt / cfg.turn_substeps
+        n_push, n_settle = cfg.n_push * cfg.turn_substeps, cfg.n_settle * cfg.turn_substeps
+        if self.fast:
+            handle, raw = body._body, space._space
+            step, set_torque = _lib.cpSpaceStep, _lib.cpBodySetTorque
+            for _ in range(n_push):  # torques are cleared by every step, like forces
+                set_torque(handle, torque)
+                step(raw, h)
+            pin.max_bias = 0.0
+            for _ in range(n_settle):
+                step(raw, h)
+        else:
+            for _ in range(n_push):
+                body.torque = torque
+                space.step(h)
+            pin.max_bias = 0.0
+            for _ in range(n_settle):
+                space.step(h)
+        space.remove(pin)
+
+    def turn(self, point_index: int, sign: float) -> None:
+        """One turn action: hold hook point ``point_index`` (0 H, 1 K, 2 E) where it is and
+        apply ``sign`` times its calibrated torque (:attr:`turn_torques`; ``sign`` +1 turns
+        counter-clockwise) for ``n_push`` substeps, then ``n_settle`` without, each split into
+        ``turn_substeps`` engine steps; then let go. A free hook turns by ``turn_angle`` and the
+        held point drifts by at most ~4.5 cm (a half turn); a disc in the way is swept along."""
+        self._turn(self.hook_geometry.points[point_index], sign * self.turn_torques[point_index])
 
     def push(self, body_index: int, local_point, fx: float, fy: float) -> None:
         """One action: the force (fx, fy) [N], fixed in the world, at ``local_point`` (body

@@ -1,7 +1,8 @@
 """A scripted (not learned) controller that solves the task through the action interface.
 
-It shows that the task is solvable within 100 actions and gives the tests a success rate to
-check. It plans in a noise-free model of the table: a second
+It shows that the task is solvable within 100 actions and gives the tests and the world's
+calibration (paper/calibrate_world.py) a success rate to check. It plans in a noise-free model
+of the table: a second
 :class:`~domains.mediated.physics.TablePhysics` set to the configuration read from ``info`` (the
 disc position, the hook's points and angle). The real episode advances only through
 ``env.step(action)``, with the environment's own action noise; a plan that noise derails is
@@ -91,6 +92,7 @@ class ScriptedController:
         self.physics = TablePhysics(env.physics.config, fast=env.physics.fast)
         self.physics.place((0.0, 0.0), (0.0, 1.0), 0.0)
         self.force = self.physics.push_force
+        self.turns = [env._turns[a] for a in range(17)]  # None, or a turn's (hook point, sign)
         cfg = self.physics.config
         geometry = self.physics.hook_geometry
         self.local = geometry.points  # H, K, E
@@ -135,10 +137,14 @@ class ScriptedController:
         sign = 1.0 if j % 2 == 0 else -1.0
         ux, uy = (e1x, e1y) if j < 2 else (e2x, e2y)
         self._set(state)
-        local = (0.0, 0.0) if k == 1 else self.local[k - 2]
-        self.physics.push(
-            DISC if k == 1 else HOOK, local, sign * self.force * ux, sign * self.force * uy
-        )
+        turn = self.turns[action]
+        if turn is not None:  # a world with turn actions (v2): the same turn as the env's
+            self.physics.turn(*turn)
+        else:
+            local = (0.0, 0.0) if k == 1 else self.local[k - 2]
+            self.physics.push(
+                DISC if k == 1 else HOOK, local, sign * self.force * ux, sign * self.force * uy
+            )
         return self.physics.disc_position(), self.physics.hook_pose()
 
     # -- cost -----------------------------------------------------------------------------
