@@ -54,15 +54,17 @@ HALF_PI = math.pi / 2
 # Candidate worlds, in the order they were probed. Each is a preset plus overrides; the names
 # are stable (they name the result files). The scratch probe that led to them is summarised in
 # paper/DOMAIN_CHANGES.md.
+E = ("hook_end",)
 CANDIDATES = {
     "v1": dict(world="v1"),
-    "turnE_quarter": dict(world="v2", turn_angle=HALF_PI),
-    "turnE_three_quarter": dict(world="v2", turn_angle=1.5 * HALF_PI),
-    "v2": dict(world="v2"),
-    "turnE_quarter_band0.5": dict(world="v2", turn_angle=HALF_PI, mediated_band=0.5),
-    "turnE_quarter_band0.25": dict(world="v2", turn_angle=HALF_PI, mediated_band=0.25),
-    "v2_band0.5": dict(world="v2", mediated_band=0.5),
-    "turnKE": dict(world="v2", turn_picks=("corner", "hook_end")),
+    "turnE_quarter": dict(world="v1", turn_picks=E, turn_angle=HALF_PI),
+    "turnE_three_quarter": dict(world="v1", turn_picks=E, turn_angle=1.5 * HALF_PI),
+    "turnE_half": dict(world="v1", turn_picks=E, turn_angle=math.pi),
+    "turnE_quarter_band0.5": dict(world="v1", turn_picks=E, turn_angle=HALF_PI, mediated_band=0.5),
+    "turnE_quarter_band0.25": dict(world="v1", turn_picks=E, turn_angle=HALF_PI,
+                                   mediated_band=0.25),
+    "turnKE_half": dict(world="v1", turn_picks=("corner", "hook_end"), turn_angle=math.pi),
+    "v2": dict(world="v2"),  # = turnE_half with mediated_band=0.5
 }  # fmt: skip
 
 
@@ -175,8 +177,9 @@ def render(datasets) -> str:
         "random actions per frame and scenario (action noise 0.1, 100 actions), the scripted "
         f"controller on {first.attrs['scripted_episodes']} episodes per scenario (frame "
         "`fixpoint_fixpoint`). Rates are means over the six frames of Fig. 2 (worst frame in "
-        "brackets); a bold value misses its target. The protocol and the targets are in the "
-        "script's docstring; the reasons for the chosen world in `paper/DOMAIN_CHANGES.md`.",
+        "brackets), ± the binomial standard error of the rate pooled over the frames; a bold "
+        "value misses its target. The protocol and the targets are in the script's docstring; "
+        "the reasons for the chosen world in `paper/DOMAIN_CHANGES.md`.",
         "",
         "| candidate | mediated solved (>= 1%) | mediated disc in range (>= 5%) | "
         "single solved (<= 25%) | scripted single (>= 90%) | scripted mediated (>= 60%) | "
@@ -189,8 +192,11 @@ def render(datasets) -> str:
                  "mediated_in_range": float(ds.in_range.sel(scenario="mediated").min()),
                  "single_solved": float(ds.solved.sel(scenario="single").max())}  # fmt: skip
         cells = []
+        n = ds.sizes["frame"] * ds.attrs["episodes"]  # episodes behind each mean
         for k, v in values.items():
-            text = f"{100 * v:.1f}%" + (f" [{100 * worst[k]:.1f}%]" if k in worst else "")
+            text = f"{100 * v:.1f}%"
+            if k in worst:  # binomial standard error of the pooled rate, and the worst frame
+                text += f" ± {100 * math.sqrt(v * (1 - v) / n):.2f} [{100 * worst[k]:.1f}%]"
             cells.append(text if ok[k] else f"**{text}**")
         entry = float(ds.entered_by_turn.sel(scenario="mediated").mean())
         met = "yes" if all(ok.values()) else "no"

@@ -2,12 +2,13 @@
 
     python paper/random_policy.py [--episodes 300] [--seed 0]
 
-For every frame and scenario: the fraction of episodes (100 actions at most, action noise 0.1)
-in which uniformly random actions bring the disc into the goal, and, for ``mediated``, the
-fraction in which the disc ever enters the interaction range (the hook was used). An
-epsilon-greedy learner that starts from zero values needs such successes to learn anything.
-Writes ``paper/results/random_policy.nc`` and the markdown table into the
-``random-policy`` block of ``paper/README.md``.
+In world v1 (the world of the committed results; ``paper/calibrate_world.py`` measures v2 and the
+other candidate worlds). For every frame and scenario: the fraction of episodes (100 actions at
+most, action noise 0.1) in which uniformly random actions bring the disc into the goal, and, for
+``mediated``, the fraction in which the disc ever enters the interaction range (the hook was used).
+An epsilon-greedy learner that starts from zero values needs such successes to learn anything.
+Writes ``paper/results/random_policy.nc`` and the markdown table into the ``random-policy`` block
+of ``paper/README.md``.
 """
 
 from __future__ import annotations

@@ -65,9 +65,10 @@ def test_v1_replays_the_world_of_before_bit_for_bit(frame, scenario):
 
 def test_v2_is_the_default_and_differs_from_v1():
     env = MediatedInteractionEnv(frame="world", scenario="mediated")
-    assert env.world == "v2" and env.turn_picks == ("hook_end",)
+    assert env.world == "v2" and env.turn_picks == ("hook_end",) and env.mediated_band == 0.5
     assert _digest(env) != V1_DIGESTS["world", "mediated"]
     assert MediatedInteractionEnv(world="v1").turn_picks == ()
+    assert MediatedInteractionEnv(world="v1").mediated_band == 1.0
 
 
 def test_presets_are_frozen_and_every_value_can_be_overridden():
@@ -81,8 +82,10 @@ def test_presets_are_frozen_and_every_value_can_be_overridden():
     assert env.turn_picks == ("hook_end",) and env.physics.config.turn_angle == 1.0
     env = MediatedInteractionEnv(world="v2", turn_picks=())
     assert env.turn_picks == () and env.action_kind(15) == "hook_push"
-    # v2 with its turns switched off is v1: the turn parameters are the only difference.
-    off = MediatedInteractionEnv(frame="world", scenario="mediated", world="v2", turn_picks=())
+    # v2 with v1's band and without turns is v1: these are the only differences.
+    off = MediatedInteractionEnv(
+        frame="world", scenario="mediated", world="v2", turn_picks=(), mediated_band=1.0
+    )
     assert _digest(off) == V1_DIGESTS["world", "mediated"]
 
 

@@ -24,13 +24,21 @@ _HOOK_PICKS = ("hook_tip", "corner", "hook_end")
 
 #: The worlds as named presets: frozen constructor values of :class:`MediatedInteractionEnv`
 #: (an explicit argument overrides its preset value). ``v1`` is the world of DOMAIN.md, kept
-#: bit for bit; ``v2`` (the default) adds a half turn about the held hook end, frozen by the
-#: calibration study ``paper/calibrate_world.py`` (reasons: paper/DOMAIN_CHANGES.md).
+#: bit for bit; ``v2`` (the default) adds a half turn about the held hook end and starts the
+#: ``mediated`` disc within 0.5 m of the range, chosen by the calibration study
+#: ``paper/calibrate_world.py`` (reasons: paper/DOMAIN_CHANGES.md).
 WORLDS = MappingProxyType(
     {
-        "v1": MappingProxyType({"turn_picks": (), "turn_angle": math.pi, "turn_substeps": 8}),
+        "v1": MappingProxyType(
+            {"mediated_band": 1.0, "turn_picks": (), "turn_angle": math.pi, "turn_substeps": 8}
+        ),
         "v2": MappingProxyType(
-            {"turn_picks": ("hook_end",), "turn_angle": math.pi, "turn_substeps": 8}
+            {
+                "mediated_band": 0.5,
+                "turn_picks": ("hook_end",),
+                "turn_angle": math.pi,
+                "turn_substeps": 8,
+            }
         ),
     }
 )
@@ -80,15 +88,18 @@ class MediatedInteractionEnv(gymnasium.Env):
     rests. It reaches only locations inside the interaction range (radius 2 m around the
     origin); when the disc lies outside it (``mediated`` scenario), the hook must pull it in.
     All numbers are the defaults of the project's DOMAIN.md; changed defaults and their reasons
-    are in paper/DOMAIN_CHANGES.md.
+    are in paper/DOMAIN_CHANGES.md. ``world="v1"`` is the world of DOMAIN.md, bit for bit; the
+    default ``world="v2"`` turns the hook about its held end on actions 15 and 16 and starts the
+    ``mediated`` disc closer to the range (:data:`WORLDS`; calibrated by
+    paper/calibrate_world.py).
 
     Parameters
     ----------
     frame : str or Frame, default "world"
         The action set: one of :data:`FRAMES` or a user :class:`Frame`.
     world : {"v2", "v1"}, default "v2"
-        The preset (:data:`WORLDS`) that supplies ``turn_picks``, ``turn_angle`` and
-        ``turn_substeps`` when they are not given.
+        The preset (:data:`WORLDS`) that supplies ``mediated_band``, ``turn_picks``,
+        ``turn_angle`` and ``turn_substeps`` when they are not given.
     scenario : {"single", "mediated", "mixed"}, default "mixed"
         ``single``: disc and hook inside the range; ``mediated``: hook inside, disc outside it at
         ``interaction_radius < |D| <= interaction_radius + mediated_band``; ``mixed``: either, with
@@ -101,8 +112,9 @@ class MediatedInteractionEnv(gymnasium.Env):
         Radius R [m] of the interaction range around the origin.
     goal_radius : float, default 0.4
         Radius [m] of the goal area around the origin.
-    mediated_band : float, default 1.0
-        Width [m] of the ring outside the range where the ``mediated`` disc starts.
+    mediated_band : float, optional
+        Width [m] of the ring outside the range where the ``mediated`` disc starts. World
+        preset: 1.0 in v1, 0.5 in v2.
     goal_reward : float, default 10.0
         Reward on success (the disc centre inside the goal area), which also terminates.
     include_goal_distance : bool, default False
@@ -185,7 +197,7 @@ solver_iterations
         max_steps: int = 100,
         interaction_radius: float = 2.0,
         goal_radius: float = 0.4,
-        mediated_band: float = 1.0,
+        mediated_band: float | None = None,
         goal_reward: float = 10.0,
         include_goal_distance: bool = False,
         placement_clearance: float = 0.02,
@@ -234,6 +246,7 @@ solver_iterations
             )
         self.world = world
         preset = WORLDS[world]
+        mediated_band = preset["mediated_band"] if mediated_band is None else mediated_band
         turn_picks = preset["turn_picks"] if turn_picks is None else turn_picks
         turn_angle = preset["turn_angle"] if turn_angle is None else turn_angle
         turn_substeps = preset["turn_substeps"] if turn_substeps is None else turn_substeps
