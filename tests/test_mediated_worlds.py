@@ -43,6 +43,51 @@ V1_DIGESTS = {
 }
 
 
+# The same digests of world v2, recorded at the commit that froze it (issue 12): nothing after
+# the freeze may change v2.
+V2_DIGESTS = {
+    ("world", "single"): "a8d86ed5b6df3f3bdde76fa22f3405724a95a09992d16f48c6bc88f9e7dd613e",
+    ("world", "mediated"): "1558938b3763d13873742886db62de45345ceb3e93930da4517058730eaf8d10",
+    ("world", "mixed"): "85b43fbce27744e34292ed39e4f48e2afedc369c1ed4373e3ad82468180ee553",
+    (
+        "disc_hook_goal",
+        "single",
+    ): "cf60f3923eb9387d0ca21d456e9329d98910180fa0985639372f5f431387210f",
+    (
+        "disc_hook_goal",
+        "mediated",
+    ): "470d5646075b0e43b3b689e58b58e0f8ef44147f5e8b3e40775936a010b38d2c",
+    ("disc_hook_goal", "mixed"): "1a0b6bef16167b08f216fc493fc9592148f57070e748c06bb5185e0baba78760",
+    (
+        "goal_hook_fixpoint",
+        "single",
+    ): "90103ec8aaf45603da92f2bfbb21c80c82f5102007ccfb3f1d371a55452af862",
+    (
+        "goal_hook_fixpoint",
+        "mediated",
+    ): "38820ad599f08a4420927d761689ff965ee980777c55691aeda15a7109a9278d",
+    (
+        "goal_hook_fixpoint",
+        "mixed",
+    ): "3c09ff5da9316a1b6061f006f73eb3355bc97cd1ee25d2381bf2945d174db903",
+}
+
+
+def _world_point(physics, local):
+    x, y, angle = physics.hook_pose()
+    c, s = math.cos(angle), math.sin(angle)
+    return x + c * local[0] - s * local[1], y + s * local[0] + c * local[1]
+
+
+def _hook_extent(physics):
+    """Largest |x| or |y| of the hook's box corners [m]."""
+    return max(
+        max(abs(c) for c in _world_point(physics, corner))
+        for box in physics.hook_geometry.boxes
+        for corner in box
+    )
+
+
 def _digest(env):
     h = hashlib.sha256()
     obs, _ = env.reset(seed=2017)
@@ -61,6 +106,12 @@ def _digest(env):
 def test_v1_replays_the_world_of_before_bit_for_bit(frame, scenario):
     env = MediatedInteractionEnv(frame=frame, scenario=scenario, world="v1")
     assert _digest(env) == V1_DIGESTS[frame, scenario]
+
+
+@pytest.mark.parametrize(("frame", "scenario"), list(V2_DIGESTS))
+def test_v2_replays_the_frozen_world_bit_for_bit(frame, scenario):
+    env = MediatedInteractionEnv(frame=frame, scenario=scenario, world="v2")
+    assert _digest(env) == V2_DIGESTS[frame, scenario]
 
 
 def test_v2_is_the_default_and_differs_from_v1():
@@ -152,11 +203,11 @@ def test_a_free_hook_turns_by_turn_angle_about_the_held_point_and_stops(angle, f
         for sign in (1.0, -1.0):
             physics.place((-3.0, 3.0), (0.5, -0.5), 0.7)
             local = physics.hook_geometry.points[index]
-            before = physics.bodies[1].local_to_world(local)
+            before = _world_point(physics, local)
             physics.turn(index, sign)
             _, _, angle_after = physics.hook_pose()
             assert angle_after - 0.7 == pytest.approx(sign * angle, abs=1e-9)
-            assert math.dist(before, physics.bodies[1].local_to_world(local)) < 0.05
+            assert math.dist(before, _world_point(physics, local)) < 0.05
             assert physics.max_point_speed() < 1e-6
             assert physics.disc_position() == (-3.0, 3.0)  # far away: untouched
 
@@ -249,7 +300,7 @@ def test_v2_random_actions_keep_the_physics_right(scenario):
             turns += env.action_kind(info["executed_action"]) == "hook_turn"
         if i % 5 == 0:
             worst_overlap = max(worst_overlap, physics.overlap())
-            worst_hook = max(worst_hook, max(abs(c) for s in physics.shapes[1:] for c in s.bb[:]))
+            worst_hook = max(worst_hook, _hook_extent(physics))
         worst_disc = max(worst_disc, abs(info["disc_position"]).max())
         if terminated or truncated:
             env.reset()
