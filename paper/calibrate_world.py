@@ -73,13 +73,14 @@ def random_cell(kwargs, frame, scenario, n_episodes, seed_seq):
     env = MediatedInteractionEnv(frame=frame, scenario=scenario, **kwargs)
     walk_seed, env_seed = seed_seq.spawn(2)
     rng = np.random.default_rng(walk_seed)
-    env.reset(seed=int(env_seed.generate_state(1)[0]))
+    _, info = env.reset(seed=int(env_seed.generate_state(1)[0]))
     r2 = env.interaction_radius**2
     kind_of = [env.action_kind(a) for a in range(env.action_space.n)]
     moves = {k: ([], []) for k in KINDS}
     solved = reached = by_turn = 0
     for episode in range(n_episodes):
-        _, info = env.reset() if episode else (None, env._info(-1, False, False))
+        if episode:
+            _, info = env.reset()
         disc, hook = info["disc_position"], info["hook_points"]
         in_range = False
         episode_start_outside = disc[0] * disc[0] + disc[1] * disc[1] > r2
@@ -172,7 +173,7 @@ def render(datasets) -> str:
     lines = [
         "# World calibration (generated; do not edit)",
         "",
-        f"Produced by `python paper/calibrate_world.py` (then `--table-only`) from "
+        f"Produced by `.venv/bin/python paper/calibrate_world.py` (then `--table-only`) from "
         f"`paper/results/calibration/*.nc`: {first.attrs['episodes']} episodes of uniformly "
         "random actions per frame and scenario (action noise 0.1, 100 actions), the scripted "
         f"controller on {first.attrs['scripted_episodes']} episodes per scenario (frame "

@@ -339,3 +339,18 @@ def test_no_engine_step_of_a_turn_overlaps_deep_enough_to_pass_through():
             env.reset()
     # Passing through takes disc radius + half the arm width = 0.2 m of overlap.
     assert 0.0 < deepest[0] < 0.12
+
+
+def test_a_copy_made_after_turns_continues_bit_identically():
+    import copy
+
+    env = MediatedInteractionEnv(frame="world", scenario="single", action_noise=0.0)
+    env.reset(options={"disc_position": (1.2, 0.9), "hook_position": (0.0, 0.0),
+                       "hook_angle": 0.3})  # fmt: skip
+    for a in (16, 13, 15, 1, 16):  # turns and pushes, some hitting the disc
+        env.step(a)
+    twin = copy.deepcopy(env)
+    later = np.random.default_rng(1).integers(0, N_ACTIONS, size=50).tolist()
+    first = [env.step(a)[0] for a in later]
+    second = [twin.step(a)[0] for a in later]
+    assert np.array(first).tobytes() == np.array(second).tobytes()
