@@ -65,7 +65,8 @@ def draw_world(ax, env, *, distances=True, labels=True, half=None):
 
 
 def figure_world(path):
-    env = MediatedInteractionEnv(scenario="single")
+    # World v1: the figures illustrate the committed (v1) results of paper/README.md.
+    env = MediatedInteractionEnv(scenario="single", world="v1")
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.6))
     for ax, (scenario, seed, title) in zip(
         axes, (("single", 3, "(a) single"), ("mediated", 5, "(b) mediated")), strict=True
@@ -80,7 +81,7 @@ def figure_world(path):
 
 
 def figure_frames(path):
-    env = MediatedInteractionEnv(scenario="single")
+    env = MediatedInteractionEnv(scenario="single", world="v1")  # v1: every e2 is a push
     # One configuration with every pick in reach and no two frames alike.
     env.reset(options={"disc_position": (1.0, 0.75), "hook_position": (-0.55, -0.45),
                        "hook_angle": 0.35})  # fmt: skip
