@@ -86,10 +86,13 @@ def test_config_validation():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("world", ["v1", "v2"])
 @pytest.mark.parametrize("scenario", SCENARIOS)
-def test_random_walk_keeps_the_physics_right(scenario):
-    """10^5 random actions: at rest after each, inside the walls, no overlap, no NaN."""
-    env = MediatedInteractionEnv(frame="fixpoint_fixpoint", scenario=scenario)
+def test_random_walk_keeps_the_physics_right(scenario, world):
+    """10^5 random actions: at rest after each, inside the walls, no overlap, no NaN (in v2
+    also after its turns, of which there are thousands)."""
+    env = MediatedInteractionEnv(frame="fixpoint_fixpoint", scenario=scenario, world=world)
+    turns = 0
     env.reset(seed=2024)
     physics = env.physics
     limit = physics.config.wall_half_size
@@ -99,6 +102,7 @@ def test_random_walk_keeps_the_physics_right(scenario):
         obs, _, terminated, truncated, info = env.step(a)
         if info["executed_action"] != 0 and info["pick"] != "center":
             worst_speed = max(worst_speed, physics.max_point_speed())
+            turns += env.action_kind(info["executed_action"]) == "hook_turn"
         if i % 7 == 0:  # the shape queries cost more than a step
             worst_overlap = max(worst_overlap, physics.overlap())
             worst_hook = max(worst_hook, physics.hook_extent())
@@ -106,6 +110,7 @@ def test_random_walk_keeps_the_physics_right(scenario):
         assert np.isfinite(obs).all()
         if terminated or truncated:
             env.reset()
+    assert (turns > 1000) if world == "v2" else (turns == 0)
     assert worst_speed < 1e-2
     assert worst_disc <= limit - physics.config.disc_radius + 0.01
     assert worst_hook <= limit + 0.01

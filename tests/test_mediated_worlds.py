@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import domains.mediated  # noqa: F401  (registers the Gymnasium id)
-from domains.mediated import N_ACTIONS, SCENARIOS, MediatedInteractionEnv, PhysicsConfig
+from domains.mediated import N_ACTIONS, MediatedInteractionEnv, PhysicsConfig
 from domains.mediated.env import WORLDS
 from domains.mediated.physics import TablePhysics
 
@@ -77,15 +77,6 @@ def _world_point(physics, local):
     x, y, angle = physics.hook_pose()
     c, s = math.cos(angle), math.sin(angle)
     return x + c * local[0] - s * local[1], y + s * local[0] + c * local[1]
-
-
-def _hook_extent(physics):
-    """Largest |x| or |y| of the hook's box corners [m]."""
-    return max(
-        max(abs(c) for c in _world_point(physics, corner))
-        for box in physics.hook_geometry.boxes
-        for corner in box
-    )
 
 
 def _digest(env):
@@ -280,35 +271,6 @@ def test_v2_replays_bit_identically():
     run(env, 4)  # an env with a history (and calibrated turn torques) replays the same
     assert run(env, 3) == first
     assert run(MediatedInteractionEnv(frame="disc_hook_goal", scenario="mediated"), 4) != first
-
-
-@pytest.mark.parametrize("scenario", SCENARIOS)
-def test_v2_random_actions_keep_the_physics_right(scenario):
-    """3*10^4 random actions: no NaN, nothing leaves the walls, at rest after every action that
-    moved something (the v2 world still promises rest), no deep overlap."""
-    env = MediatedInteractionEnv(frame="goal_hook_fixpoint", scenario=scenario, world="v2")
-    env.reset(seed=12)
-    physics = env.physics
-    limit = physics.config.wall_half_size
-    worst_speed = worst_overlap = worst_disc = worst_hook = 0.0
-    turns = 0
-    for i, a in enumerate(np.random.default_rng(12).integers(0, 17, size=30_000).tolist()):
-        obs, _, terminated, truncated, info = env.step(a)
-        assert np.isfinite(obs).all()
-        if info["pick"] != "center":
-            worst_speed = max(worst_speed, physics.max_point_speed())
-            turns += env.action_kind(info["executed_action"]) == "hook_turn"
-        if i % 5 == 0:
-            worst_overlap = max(worst_overlap, physics.overlap())
-            worst_hook = max(worst_hook, _hook_extent(physics))
-        worst_disc = max(worst_disc, abs(info["disc_position"]).max())
-        if terminated or truncated:
-            env.reset()
-    assert turns > 1000
-    assert worst_speed < 1e-2
-    assert worst_disc <= limit - physics.config.disc_radius + 0.01
-    assert worst_hook <= limit + 0.01
-    assert worst_overlap < 0.05
 
 
 def test_no_engine_step_of_a_turn_overlaps_deep_enough_to_pass_through():
