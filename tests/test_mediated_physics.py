@@ -117,21 +117,28 @@ def test_random_walk_keeps_the_physics_right(scenario, world):
     assert worst_overlap < 0.05
 
 
-def test_no_substep_overlap_deep_enough_to_pass_through():
-    """Within actions too: the disc never sinks into the hook anywhere near crossing its arm."""
-    env = MediatedInteractionEnv(frame="world", scenario="single", fast_physics=False)
+@pytest.mark.parametrize("world", ["v1", "v2"])
+def test_no_engine_step_overlaps_deep_enough_to_pass_through(world):
+    """Within actions too (pushes, and the turns of v2): after every engine step the disc is
+    nowhere near crossing the hook's arm."""
+    env = MediatedInteractionEnv(frame="world", scenario="single", world=world,
+                                 fast_physics=False)  # fmt: skip
     physics = env.physics
-    cfg = physics.config
     deepest = [0.0]
+    place = physics.place
 
-    def watched(body, point, fx, fy):
-        for i in range(cfg.n_push + cfg.n_settle):
-            if i < cfg.n_push:
-                body.apply_force_at_world_point((fx, fy), body.local_to_world(point))
-            physics.space.step(cfg.dt)
+    def place_and_watch(*args):
+        place(*args)
+        space = physics.space
+        step = space.step
+
+        def watched_step(dt):
+            step(dt)
             deepest[0] = max(deepest[0], physics.overlap())
 
-    physics._run = watched
+        space.step = watched_step
+
+    physics.place = place_and_watch
     env.reset(seed=8)
     for a in np.random.default_rng(8).integers(0, 17, size=4000).tolist():
         _, _, terminated, truncated, _ = env.step(a)

@@ -273,36 +273,6 @@ def test_v2_replays_bit_identically():
     assert run(MediatedInteractionEnv(frame="disc_hook_goal", scenario="mediated"), 4) != first
 
 
-def test_no_engine_step_of_a_turn_overlaps_deep_enough_to_pass_through():
-    env = MediatedInteractionEnv(frame="world", scenario="single", fast_physics=False)
-    physics = env.physics
-    deepest = [0.0]
-    original_turn = physics._turn
-
-    def watched(local_point, torque):
-        space = physics.space
-        real_step = space.step
-
-        def step_and_watch(h):
-            real_step(h)
-            deepest[0] = max(deepest[0], physics.overlap())
-
-        space.step = step_and_watch
-        try:
-            original_turn(local_point, torque)
-        finally:
-            del space.step
-
-    physics._turn = watched
-    env.reset(seed=8)
-    for a in np.random.default_rng(8).integers(0, 17, size=4000).tolist():
-        _, _, terminated, truncated, _ = env.step(a)
-        if terminated or truncated:
-            env.reset()
-    # Passing through takes disc radius + half the arm width = 0.2 m of overlap.
-    assert 0.0 < deepest[0] < 0.12
-
-
 def test_a_copy_made_after_turns_continues_bit_identically():
     import copy
 
