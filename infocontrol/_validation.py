@@ -152,10 +152,32 @@ def check_counts(counts, name: str = "counts") -> np.ndarray:
             raise ValueError(f"'{name}' contains non-integer values; counts must be whole numbers.")
     if np.any(arr < 0):
         raise ValueError(f"'{name}' contains negative values; counts must be >= 0.")
+    # Checked before the cast: a float count of 1e30 or a uint64 count >= 2**63 would wrap.
+    if arr.max() > MAX_TOTAL:
+        _too_large(name, float(np.sum(arr, dtype=np.float64)))
     arr = np.ascontiguousarray(arr, dtype=np.int64)
-    if not arr.any():
+    if arr.size * int(arr.max()) < 2**63:
+        total = int(arr.sum())
+    else:  # an int64 sum could wrap: add exactly in Python ints
+        total = sum(int(v) for v in arr)
+    if total > MAX_TOTAL:
+        _too_large(name, total)
+    if not total:
         raise ValueError(f"'{name}' sums to zero; at least one observation is needed.")
     return arr
+
+
+#: Largest histogram total the estimators accept: float64 holds every whole number up to 2**53,
+#: so N, N - 1 and each count are exact (beyond it N - 1 == N and the estimates lose meaning).
+MAX_TOTAL = 2**53
+
+
+def _too_large(name: str, total) -> None:
+    raise ValueError(
+        f"'{name}' must sum to at most 2**53 = {MAX_TOTAL} (the estimators compute in float64, "
+        f"which holds every count and the total exactly only up to there). Got a total of "
+        f"{float(total):.6g} instead."
+    )
 
 
 def check_base(base, name: str = "base") -> float:

@@ -81,7 +81,8 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
     ------
     ValueError
         If ``counts`` is empty, not 1-D, sums to zero or holds negative, NaN or non-integer
-        values; if ``estimator`` is unknown (the message lists the valid names); if
+        values; if it sums to more than 2**53 (float64 holds whole numbers exactly only up to
+        there; a float count of 1e30 or a uint64 count of 2**63 is refused, not wrapped); if ``estimator`` is unknown (the message lists the valid names); if
         ``alphabet_size`` is smaller than the number of non-empty bins; if ``base`` <= 0 or 1.
     TypeError
         If ``counts`` is not numeric or ``alphabet_size`` is not an int.
@@ -94,6 +95,8 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
     - ``miller_madow``: plug-in + (K-hat - 1)/(2N). Good when every bin is seen several times.
     - ``jackknife``: N H - (N - 1)/N sum_j H_(-j) over the N leave-one-out histograms, computed
       per bin (all n_i samples of a bin leave the same histogram behind): O(K-hat), not O(N).
+      Above N = 65536 it is evaluated as H - (N - 1) mean(H_(-j) - H) with each difference in
+      closed form (log1p), which avoids the cancellation of the two terms of size N H.
     - ``grassberger`` (Grassberger 2003): ln N - (1/N) sum n_i G(n_i),
       G(n) = psi(n) + (1/2)(-1)^n [psi((n+1)/2) - psi(n/2)].
     - ``chao_shen`` (Chao & Shen 2003): coverage C = 1 - f1/N (f1 = N - 1 when all counts are 1),
@@ -107,7 +110,8 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
       1/K with the data-driven intensity lambda, then the plug-in entropy of the shrunk
       frequencies (unseen bins included).
 
-    Cost is O(K-hat) for all but ``nsb``, which is O(~550 x number of distinct count values).
+    Every estimator is exact to a few ulps (of ln N) for totals up to 2**53, tested at 2**40
+    and 2**52 against 50-digit references. Cost is O(K-hat) for all but ``nsb``, which is O(~550 x number of distinct count values).
     Which estimator removes the most bias depends on N/K: see the README's table.
 
     References

@@ -280,3 +280,87 @@ def sample_mdp(neighbours, P, per_state, rng):
     cdf = np.cumsum(P[s, a], axis=1)
     j = np.minimum((rng.random(s.size)[:, None] > cdf).sum(axis=1), pool - 1)
     return s, a, neighbours[s, j]
+
+
+# --- high-precision references for huge totals (mpmath, 50 digits) -----------------------------
+
+
+def _mp():
+    import mpmath
+
+    mpmath.mp.dps = 50
+    return mpmath
+
+
+def entropy_mp(counts, estimator, K=None):
+    """The estimators' formulas in 50-digit arithmetic, for totals far beyond float64's 2**53.
+
+    Jackknife uses its closed form over bins (every sample of a bin leaves the same histogram);
+    NSB integrates over t = ln(beta) with mpmath.quad, everything in log space.
+    """
+    mp = _mp()
+    c = [mp.mpf(int(v)) for v in counts if int(v) > 0]
+    n = sum(c)
+    K = mp.mpf(len(c) if K is None else K)
+
+    def plug(cs, total):
+        return -sum((v / total) * mp.log(v / total) for v in cs if v > 0)
+
+    if estimator == "plugin":
+        return plug(c, n)
+    if estimator == "miller_madow":
+        return plug(c, n) + (len(c) - 1) / (2 * n)
+    if estimator == "jackknife":
+        loo = 0
+        for i, v in enumerate(c):
+            rest = c[:i] + [v - 1] + c[i + 1 :]
+            loo += v * plug(rest, n - 1)
+        return n * plug(c, n) - (n - 1) / n * loo
+    if estimator == "grassberger":
+
+        def G(m):
+            sign = 1 if int(m) % 2 == 0 else -1
+            return mp.digamma(m) + sign * (mp.digamma((m + 1) / 2) - mp.digamma(m / 2)) / 2
+
+        return mp.log(n) - sum(v * G(v) for v in c) / n
+    if estimator == "chao_shen":
+        f1 = sum(1 for v in c if v == 1)
+        if f1 == n:
+            f1 = n - 1
+        C = 1 - f1 / n
+        return -sum(C * v / n * mp.log(C * v / n) / (1 - (1 - C * v / n) ** n) for v in c)
+    if estimator == "shrinkage":
+        t = 1 / K
+        p_ml = [v / n for v in c]
+        den = (n - 1) * (sum((t - p) ** 2 for p in p_ml) + (K - len(c)) * t**2)
+        lam = 1 if n == 1 or den == 0 else min(1, max(0, (1 - sum(p * p for p in p_ml)) / den))
+        p = [lam * t + (1 - lam) * q for q in p_ml]
+        p0 = lam * t
+        return -sum(q * mp.log(q) for q in p if q > 0) - (
+            (K - len(c)) * p0 * mp.log(p0) if p0 > 0 else 0
+        )
+    if estimator == "nsb":
+        k_seen = len(c)
+
+        def log_weight(t):
+            beta = mp.exp(t)
+            kb = K * beta
+            log_ev = mp.loggamma(kb) - mp.loggamma(n + kb)
+            log_ev += sum(mp.loggamma(v + beta) - mp.loggamma(beta) for v in c)
+            dxi = K * mp.psi(1, kb + 1) - mp.psi(1, beta + 1)
+            return log_ev + mp.log(dxi) + t
+
+        def mean_h(t):
+            beta = mp.exp(t)
+            kb = K * beta
+            h = mp.digamma(n + kb + 1)
+            h -= sum((v + beta) / (n + kb) * mp.digamma(v + beta + 1) for v in c)
+            return h - (K - k_seen) * beta / (n + kb) * mp.digamma(beta + 1)
+
+        lo, hi = mp.log(mp.mpf("1e-10") / K), mp.log(mp.mpf("1e10"))
+        grid = [lo + (hi - lo) * i / 40 for i in range(41)]
+        peak = max(log_weight(t) for t in grid)
+        den = mp.quad(lambda t: mp.exp(log_weight(t) - peak), grid)
+        num = mp.quad(lambda t: mp.exp(log_weight(t) - peak) * mean_h(t), grid)
+        return num / den
+    raise ValueError(estimator)

@@ -260,3 +260,64 @@ def test_exported_name_tuples():
         "shrinkage",
     )
     assert ic.MI_CORRECTIONS == ("shuffle", "panzeri_treves", "extrapolation")
+
+
+# --- huge totals (issue 10, item 5) ------------------------------------------------------------
+
+_HUGE = {
+    "equal 2**40": [2**39, 2**39],
+    "3:1 2**40": [3 * 2**38, 2**38],
+    "small and huge 2**40": [1, 2, 3, 17, 2**40 - 23],
+    "equal 2**52": [2**51, 2**51],
+    "mixed 2**52": [1, 5, 2**50, 3 * 2**50 - 6],
+}
+
+
+@pytest.mark.parametrize("name", list(_HUGE))
+@pytest.mark.parametrize("estimator", [e for e in ic.ENTROPY_ESTIMATORS if e != "nsb"])
+def test_estimators_exact_at_huge_totals(estimator, name):
+    counts = _HUGE[name]
+    expected = float(naive.entropy_mp(counts, estimator))  # 50 digits
+    # A few ulps of ln N ~ 36: the float64 resolution of any estimate of this size.
+    assert ic.entropy(counts, estimator=estimator) == pytest.approx(expected, rel=1e-14, abs=2e-14)
+    # The same histogram as uint64 and as whole-valued floats.
+    for dtype in (np.uint64, np.float64):
+        assert ic.entropy(np.array(counts, dtype=dtype), estimator=estimator) == pytest.approx(
+            expected, rel=1e-14, abs=2e-14
+        )
+
+
+@pytest.mark.parametrize("total", [2**40, 2**52])
+def test_nsb_exact_at_huge_totals(total):
+    # Two equal counts: E[H | beta] = psi(N + 2 beta + 1) - psi(N/2 + beta + 1) = ln 2 - 1/(2N)
+    # + O(1/N^2) wherever the posterior has mass (naive.entropy_mp agrees: 0.69314718055949054 at
+    # 2**40, 0.69314718055994518 at 2**52, ~80 s each).
+    counts = np.array([total // 2, total // 2], dtype=np.uint64)
+    expected = np.log(2.0) - 0.5 / total
+    assert ic.entropy(counts, estimator="nsb") == pytest.approx(expected, rel=0, abs=1e-14)
+    # 3:1 at 2**40 (naive.entropy_mp(c, "nsb"), 85 s)
+    assert ic.entropy([3 * 2**38, 2**38], estimator="nsb") == pytest.approx(
+        0.56233514461901546, rel=0, abs=1e-14
+    )
+
+
+@pytest.mark.parametrize("estimator", ic.ENTROPY_ESTIMATORS)
+@pytest.mark.parametrize(
+    "counts",
+    [
+        [1e30, 1e30],
+        np.array([2**63, 2**63], dtype=np.uint64),
+        np.array([2**64 - 1, 1], dtype=np.uint64),
+        [2**52, 2**52 + 2],
+        [2**59, 2**59],
+        np.full(2048, 2**53, dtype=np.int64),  # an int64 sum would wrap
+    ],
+    ids=["float 1e30", "uint64 2**63", "uint64 2**64-1", "2**53+2", "2**60", "int64 wrap"],
+)
+def test_entropy_rejects_totals_beyond_2_53(estimator, counts):
+    with pytest.raises(ValueError, match=r"'counts' must sum to at most 2\*\*53"):
+        ic.entropy(counts, estimator=estimator)
+
+
+def test_entropy_accepts_a_total_of_exactly_2_53():
+    assert ic.entropy([2**52, 2**52], estimator="jackknife") == pytest.approx(np.log(2.0), abs=1e-15)

@@ -137,6 +137,27 @@ def miller_madow(c):
     return plugin(c) + (c.size - 1) / (2.0 * n)
 
 
+# Above this total the jackknife uses its cancellation-free form. The original form below it is
+# kept bit for bit (its rounding error grows as ~3e-17 N: 4e-11 at 2**16, 0.2 nats at 2**51).
+JACKKNIFE_EXACT_ABOVE = 65536.0
+
+
+@njit(**JIT)
+def _jackknife_large(c, n):
+    """N H - (N-1)/N sum_i n_i H_(-i) written as H - (N-1) mean_i(H_(-i) - H), with
+    H_(-i) - H = log1p(-1/N) + e_i / (N - 1), e_i = -(n_i - 1) log1p(-1/n_i): no difference of
+    two numbers of size N H is ever formed (accurate to a few ulps up to N = 2**53)."""
+    h = 0.0
+    spread = 0.0
+    for i in range(c.size):
+        v = float(c[i])
+        p = v / n
+        h -= p * math.log(p)
+        if v > 1.0:
+            spread -= p * (v - 1.0) * math.log1p(-1.0 / v)
+    return h - ((n - 1.0) * math.log1p(-1.0 / n) + spread)
+
+
 @njit(**JIT)
 def jackknife(c):
     n = 0.0
@@ -144,6 +165,8 @@ def jackknife(c):
         n += c[i]
     if n <= 1.0:
         return 0.0
+    if n > JACKKNIFE_EXACT_ABOVE:
+        return _jackknife_large(c, n)
     s = _sum_nlogn(c)
     h = math.log(n) - s / n
     # All n_i samples of a bin leave the same histogram behind: one leave-one-out per bin.
