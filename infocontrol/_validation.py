@@ -98,6 +98,13 @@ def check_labels(x, name: str, *, allow_empty: bool = False) -> np.ndarray:
             raise ValueError(f"'{name}' contains non-integer values; integer labels expected.")
     elif not np.issubdtype(arr.dtype, np.integer):
         raise TypeError(f"'{name}' must hold integer labels; got an array of dtype {arr.dtype}.")
+    # Checked before the cast, which would wrap uint64 labels >= 2**63 to negative ones.
+    if arr.size and arr.dtype != np.int64 and arr.max() >= 2**63:
+        top = int(arr.max()) if np.issubdtype(arr.dtype, np.integer) else float(arr.max())
+        raise ValueError(
+            f"'{name}' contains the label {top}, above the largest supported label "
+            f"2**63 - 1 = {2**63 - 1} (labels are stored as int64)."
+        )
     arr = np.ascontiguousarray(arr, dtype=np.int64)
     if arr.size and arr.min() < 0:
         raise ValueError(f"'{name}' contains negative labels; labels must be >= 0.")

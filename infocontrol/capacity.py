@@ -10,7 +10,7 @@ import numpy as np
 
 from infocontrol._kernels import capacity as _cap
 from infocontrol._kernels import control as _ck
-from infocontrol._random import as_seed_sequence
+from infocontrol._random import as_seed_sequence, check_rng
 from infocontrol._validation import (
     check_base,
     check_channel,
@@ -198,6 +198,7 @@ def empowerment(
     tol = check_float(tol, "tol", low=0.0, low_open=True)
     max_iter = check_int(max_iter, "max_iter", low=1)
     n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0)
+    rng = check_rng(rng, "empowerment")
     s, a, sp, n_states, n_actions, n_next = _check_transitions(
         states, actions, next_states, n_states, n_actions
     )

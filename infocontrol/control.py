@@ -440,7 +440,7 @@ def control_information(
         )
     policy_arr = _check_policy(policy, n_states, n_actions, estimator, correction)
 
-    seeds = as_seed_sequence(rng).spawn(n_bootstrap + 1)
+    seeds = as_seed_sequence(rng, "control_information").spawn(n_bootstrap + 1)
 
     def estimate(s_, a_, sp_, gen):
         per = _per_state_mi(

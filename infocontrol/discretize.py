@@ -498,7 +498,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
                 f"The 'init' parameter of {_OWNER} must be 'k-means++' or 'random' when "
                 "'categorical' columns are given."
             )
-        gen = as_generator(self.rng)
+        gen = as_generator(self.rng, _OWNER)
         tol_abs = tol * float(np.mean(np.var(X, axis=0)))
         self.n_features_in_ = X.shape[1]
         self._categorical_mask = mask

@@ -11,6 +11,7 @@ import numpy as np
 
 from infocontrol._kernels import control as _ck
 from infocontrol._kernels import entropy as _ek
+from infocontrol._random import as_generator, check_rng
 from infocontrol._validation import (
     check_base,
     check_counts,
@@ -326,6 +327,7 @@ def mutual_information(
     """
     code = _estimator_code(estimator)
     check_option_or_none(correction, "correction", MI_CORRECTIONS)
+    rng = check_rng(rng, "mutual_information")
     log_base = check_base(base)
     x = check_labels(x, "x")
     y = check_labels(y, "y")
@@ -347,13 +349,13 @@ def mutual_information(
     if correction == "panzeri_treves":
         value -= _Joint(x, y).panzeri_treves_bias(K)
     elif correction == "shuffle":
-        gen = np.random.default_rng(rng)
+        gen = as_generator(rng)
         null = 0.0
         for _ in range(n_shuffles):
             null += _plain_mi(x, gen.permutation(y), code, K)
         value -= null / n_shuffles
     elif correction == "extrapolation":
-        gen = np.random.default_rng(rng)
+        gen = as_generator(rng)
         fractions = []
         for n_parts in (2, 4):
             total = 0.0

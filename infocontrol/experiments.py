@@ -19,8 +19,10 @@ from sklearn.base import clone
 
 from infocontrol._parallel import run_units
 from infocontrol._random import as_seed_sequence
-from infocontrol._validation import check_int, check_option
+from infocontrol._validation import check_int, check_option, check_option_or_none
+from infocontrol.control import STATE_WEIGHTS
 from infocontrol.discretize import VoronoiDiscretizer
+from infocontrol.estimators import ENTROPY_ESTIMATORS, MI_CORRECTIONS
 from infocontrol.results import to_json
 from infocontrol.sampling import random_walk
 
@@ -104,19 +106,38 @@ def _inertia(disc, X: np.ndarray, labels: np.ndarray) -> float:
     return float(((X - centres[labels]) ** 2).sum(axis=1).mean())
 
 
+def _make_env(factories, name, where: str):
+    """Call the factory of action set ``name``; refuse anything that is not an environment."""
+    env = factories[name]()
+    if not all(hasattr(env, attr) for attr in ("reset", "step", "action_space")):
+        raise TypeError(
+            f"{where} must return a Gymnasium environment (with reset, step and a Discrete "
+            f"action_space); calling it returned {type(env).__name__} ({env!r:.80})."
+        )
+    return env
+
+
+def _factory_description(names, owner: str) -> dict:
+    """How each factory is named in errors: by its parameter, and its action set's name."""
+    if owner == "measure_control":
+        return {n: "The 'make_env' parameter of measure_control" for n in names}
+    return {n: f"The factory of action set {n!r} in the 'envs' parameter of {owner}" for n in names}
+
+
 class _RunUnit:
     """One run: walk -> tessellate -> estimate. Holds the factories and the discretizer."""
 
-    def __init__(self, factories, discretizer, shared):
+    def __init__(self, factories, discretizer, shared, where=None):
         self.factories = factories
         self.discretizer = discretizer
         self.shared = shared  # fitted discretizer for tessellation="shared", else None
+        self.where = where or {n: f"The factory of action set {n!r}" for n in factories}
 
     def __call__(self, config: dict) -> xr.Dataset:
         from infocontrol import control_information
 
         walk_seed, disc_seed, est_seed = _seed_from_config(config["seed"]).spawn(3)
-        env = self.factories[config["action_set"]]()
+        env = _make_env(self.factories, config["action_set"], self.where[config["action_set"]])
         try:
             tr = random_walk(env, config["n_transitions"], policy=config["policy"], rng=walk_seed)
         finally:
@@ -160,12 +181,12 @@ class _RunUnit:
         return ds
 
 
-def _shared_tessellation(factories, names, template, n_transitions, policy, seed):
+def _shared_tessellation(factories, names, template, n_transitions, policy, seed, where):
     """One tessellation for all action sets: fit on pooled pilot walks, one per action set."""
     per_set = max(1, n_transitions // len(names))
     walks = []
     for name, walk_seed in zip(names, seed.spawn(len(names) + 1)[1:], strict=True):
-        env = factories[name]()
+        env = _make_env(factories, name, where[name])
         try:
             tr = random_walk(env, per_set, policy=policy, rng=walk_seed)
         finally:
@@ -230,6 +251,15 @@ def _measure(
     n_runs = check_int(n_runs, "n_runs", low=1, owner=owner)
     n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0, owner=owner)
     check_option(tessellation, "tessellation", TESSELLATIONS, owner=owner)
+    # The estimate comes after each run's walk: check its options before any walk.
+    check_option(estimator, "estimator", ENTROPY_ESTIMATORS, owner=owner)
+    check_option_or_none(correction, "correction", MI_CORRECTIONS, owner=owner)
+    check_option(state_weights, "state_weights", STATE_WEIGHTS, owner=owner)
+    if correction == "panzeri_treves" and estimator != "plugin":
+        raise ValueError(
+            "correction='panzeri_treves' corrects the plug-in bias and needs estimator='plugin'; "
+            f"got estimator={estimator!r}."
+        )
     policy_list = None if policy is None else np.asarray(policy, dtype=np.float64).tolist()
     template = VoronoiDiscretizer(n_cells) if discretizer is None else discretizer
     if not hasattr(template, "fit") or not hasattr(template, "transform"):
@@ -237,18 +267,19 @@ def _measure(
             f"The 'discretizer' parameter of {owner} must be a scikit-learn style transformer "
             f"with fit/transform; got {type(template).__name__}."
         )
-    root = as_seed_sequence(rng)
+    root = as_seed_sequence(rng, owner)
     runs_root, tessellation_root = root.spawn(2)
     # Common random numbers: run r of every action set uses the same seed, so differences
     # between action sets are not confounded with different random draws.
     run_seeds = runs_root.spawn(n_runs)
     names = list(envs)
+    where = _factory_description(names, owner)
 
     shared = None
     tessellation_config: object = "per_run"
     if tessellation == "shared":
         shared = _shared_tessellation(
-            envs, names, template, n_transitions, policy_list, tessellation_root
+            envs, names, template, n_transitions, policy_list, tessellation_root, where
         )
         tessellation_config = {
             "shared": _seed_config(tessellation_root),
@@ -276,7 +307,7 @@ def _measure(
                     "seed": _seed_config(seed),
                 }
             )
-    unit = _RunUnit(dict(envs), template, shared)
+    unit = _RunUnit(dict(envs), template, shared, where)
     results = run_units(
         unit,
         configs,
@@ -337,8 +368,17 @@ _SHARED_DOC = """
         Voronoi cells of the default tessellation (and the number of state labels).
     n_runs : int, default=20
         Independent runs per action set.
-    estimator, correction : str, optional
-        Passed to :func:`infocontrol.control_information` (default: plug-in, no correction).
+    estimator : str, default="grassberger"
+        Entropy estimator, passed to :func:`infocontrol.control_information`. Grassberger by
+        default: on the README's synthetic MDPs (17 actions) it is the closest at 20 and 50
+        samples per state (-0.7% and -0.9%, or -12.6% and -4.4% with near-deterministic
+        actions, where the plug-in is +27.9%, +25.7% or +2.9%, +7.5%) and within 1.4% from 200
+        per state on, at the plug-in's cost and without randomness. Pass ``"plugin"`` for the
+        reference paper's estimate.
+    correction : str, optional
+        MI correction, passed to :func:`infocontrol.control_information`; default none
+        (``"extrapolation"`` helps Grassberger further at ~20 per state with
+        near-deterministic actions, at ~9 times the cost).
     discretizer : transformer, optional
         Unfitted scikit-learn style transformer mapping observations to int labels; cloned and
         fitted per run (its ``rng``, if any, is set from the run's seed). Default:
@@ -381,7 +421,7 @@ def measure_control(
     n_transitions,
     n_cells,
     n_runs=20,
-    estimator="plugin",
+    estimator="grassberger",
     correction=None,
     discretizer=None,
     tessellation="per_run",
@@ -423,10 +463,11 @@ def measure_control(
     Notes
     -----
     Per run: O(n_transitions) environment steps, a Voronoi fit (see
-    :class:`infocontrol.VoronoiDiscretizer`) and an O(N log N) estimate. Units: nats. The
-    plug-in estimate is biased upward when ``mean_samples_per_state_action`` is small (~1 in
-    the reference paper's regime): check it, and compare action sets at equal sampling. The
-    standard error of the mean is over runs (the reference paper's error bar).
+    :class:`infocontrol.VoronoiDiscretizer`) and an O(N log N) estimate. Units: nats. Every
+    estimate is biased when ``mean_samples_per_state_action`` is small (~1 in the reference
+    paper's regime; the plug-in upward by up to ~30%, Grassberger, the default, by up to ~13%
+    either way): check it, and compare action sets at equal sampling. The standard error of the
+    mean is over runs (the reference paper's error bar).
 
     References
     ----------
@@ -473,7 +514,7 @@ def rank_action_sets(
     n_transitions,
     n_cells,
     n_runs=20,
-    estimator="plugin",
+    estimator="grassberger",
     correction=None,
     discretizer=None,
     tessellation="per_run",

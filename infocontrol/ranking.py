@@ -156,7 +156,7 @@ def rank_correlation(
     confidence = check_float(
         confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True
     )
-    gen = as_generator(rng)
+    gen = as_generator(rng, "rank_correlation")
 
     rho = float(stats.spearmanr(x, y).statistic)
     tau = float(stats.kendalltau(x, y).statistic)

@@ -149,7 +149,7 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     n = check_int(n_transitions, "n_transitions", low=1)
     n_actions, start = _discrete_size(env)
     p = _check_policy(policy, n_actions)
-    gen = as_generator(rng)
+    gen = as_generator(rng, "random_walk")
     reset_seed = int(gen.integers(2**32))
     actions = gen.choice(n_actions, size=n, p=p).astype(np.int64)
 

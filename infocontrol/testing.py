@@ -106,7 +106,7 @@ class FiniteMDPEnv(gym.Env):
         n_states = check_int(n_states, "n_states", low=1)
         n_actions = check_int(n_actions, "n_actions", low=1)
         n_next = check_int(n_next, "n_next", low=1, high=n_states)
-        gen = as_generator(rng)
+        gen = as_generator(rng, "FiniteMDPEnv.random")
         P = np.zeros((n_states, n_actions, n_states))
         for s in range(n_states):
             for a in range(n_actions):

@@ -321,3 +321,52 @@ def test_entropy_rejects_totals_beyond_2_53(estimator, counts):
 
 def test_entropy_accepts_a_total_of_exactly_2_53():
     assert ic.entropy([2**52, 2**52], estimator="jackknife") == pytest.approx(np.log(2.0), abs=1e-15)
+
+
+# --- rng and huge labels (issue 10, item 10) ---------------------------------------------------
+
+
+@pytest.mark.parametrize("bad, error", [(-1, ValueError), ("abc", TypeError), (1.5, TypeError)])
+def test_bad_rng_is_named_everywhere(bad, error):
+    x = [0, 1, 0, 1, 1, 0]
+    match = r"The 'rng' parameter of {} must be None, an int in the range \[0, inf\)"
+    with pytest.raises(error, match=match.format("mutual_information")):
+        ic.mutual_information(x, x, correction="shuffle", rng=bad)
+    with pytest.raises(error, match=match.format("mutual_information")):
+        ic.mutual_information(x, x, rng=bad)  # checked even when no correction draws from it
+    with pytest.raises(error, match=match.format("control_information")):
+        ic.control_information(x, x, x, rng=bad)
+    with pytest.raises(error, match=match.format("empowerment")):
+        ic.empowerment(x, x, x, rng=bad)
+    with pytest.raises(error, match=match.format("rank_correlation")):
+        ic.rank_correlation([1, 2, 3, 4], [1, 3, 2, 4], rng=bad)
+    with pytest.raises(error, match=match.format("VoronoiDiscretizer")):
+        ic.VoronoiDiscretizer(2, rng=bad).fit(np.arange(10.0)[:, None])
+    with pytest.raises(error, match=match.format("random_walk")):
+        from infocontrol.testing import FiniteMDPEnv
+
+        ic.random_walk(FiniteMDPEnv.random(3, 2, rng=0), 5, rng=bad)
+
+
+@pytest.mark.parametrize("rng", [None, 0, np.int64(7), np.random.SeedSequence(3)])
+def test_valid_rng_values_are_accepted(rng):
+    x = [0, 1, 0, 1, 1, 0]
+    ic.mutual_information(x, x, correction="shuffle", rng=rng)
+    ic.mutual_information(x, x, correction="shuffle", rng=np.random.default_rng(rng))
+
+
+@pytest.mark.parametrize(
+    "labels",
+    [np.array([2**63, 0, 1], dtype=np.uint64), np.array([2**64 - 1, 0, 1], dtype=np.uint64),
+     np.array([1e19, 0.0, 1.0])],
+)
+def test_labels_beyond_int64_are_reported_as_too_large_not_negative(labels):
+    with pytest.raises(ValueError, match=r"'x' contains the label .*above the largest supported"):
+        ic.mutual_information(labels, [0, 1, 1])
+    with pytest.raises(ValueError, match=r"'next_states' contains the label .*above the largest"):
+        ic.control_information([0, 0, 0], [0, 1, 1], labels)
+
+
+def test_uint64_labels_below_2_63_work():
+    x = np.array([2**63 - 1, 0, 2**63 - 1, 0], dtype=np.uint64)
+    assert ic.mutual_information(x, [0, 1, 0, 1]) == pytest.approx(np.log(2.0))

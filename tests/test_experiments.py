@@ -220,3 +220,53 @@ def test_bad_input_is_named():
         ic.measure_control(make_mdp, **dict(kw, n_runs=0))
     with pytest.raises(TypeError, match="'discretizer'"):
         ic.measure_control(make_mdp, discretizer=object(), **kw)
+
+
+# --- issue 10, items 10 and 14 -----------------------------------------------------------------
+
+
+_KW = dict(n_transitions=300, n_cells=N_STATES, n_runs=1, executor="serial", progress=False, rng=0)
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        (dict(estimator="grasberger"), "'estimator' parameter of measure_control"),
+        (dict(correction="shufle"), "'correction' parameter of measure_control"),
+        (dict(state_weights="visit"), "'state_weights' parameter of measure_control"),
+        (dict(estimator="nsb", correction="panzeri_treves"), "needs estimator='plugin'"),
+        (dict(rng=-1), "'rng' parameter of measure_control"),
+    ],
+)
+def test_measure_control_checks_its_options_before_any_walk(options, match):
+    calls = []
+
+    def factory():
+        calls.append(1)
+        return make_mdp()
+
+    with pytest.raises((ValueError, TypeError), match=match):
+        ic.measure_control(factory, **{**_KW, **options})
+    assert calls == []  # no environment was made, so no walk ran
+
+
+@pytest.mark.parametrize("returned", [None, 3, "env"])
+@pytest.mark.parametrize("tessellation", ["per_run", "shared"])
+def test_a_factory_that_returns_no_env_is_named(returned, tessellation):
+    with pytest.raises(TypeError, match="'make_env' parameter of measure_control must return a"):
+        ic.measure_control(lambda: returned, tessellation=tessellation, **_KW)
+    with pytest.raises(TypeError, match="action set 'b' in the 'envs' parameter of rank_action"):
+        ic.rank_action_sets(
+            {"a": make_mdp, "b": lambda: returned}, tessellation=tessellation, **_KW
+        )
+
+
+def test_default_estimator_is_grassberger_and_stated_in_the_config():
+    ds = ic.measure_control(make_mdp, **_KW)
+    assert ds.attrs["estimator"] == "grassberger"
+    explicit = ic.measure_control(make_mdp, estimator="grassberger", **_KW)
+    xr.testing.assert_identical(ds, explicit)
+    plugin = ic.measure_control(make_mdp, estimator="plugin", **_KW)
+    assert json.loads(plugin.attrs["config"])["estimator"] == "plugin"
+    ranked = ic.rank_action_sets({"a": make_mdp}, **_KW)
+    assert ranked.attrs["estimator"] == "grassberger"
