@@ -24,6 +24,7 @@ from infocontrol.control import (
     _bootstrap,
     _check_transitions,
     _finish,
+    _n_action_pairs,
     _per_state_columns,
     _state_weights,
 )
@@ -199,7 +200,7 @@ def empowerment(
     max_iter = check_int(max_iter, "max_iter", low=1)
     n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0)
     rng = check_rng(rng, "empowerment")
-    s, a, sp, n_states, n_actions, n_next = _check_transitions(
+    s, a, sp, n_states, n_actions, n_next, layout = _check_transitions(
         states, actions, next_states, n_states, n_actions
     )
     all_states = np.ones(n_states, dtype=bool)
@@ -244,17 +245,17 @@ def empowerment(
         "state_weights": state_weights,
         "config": json.dumps(config),
     }
-    n_action_pairs = int(np.count_nonzero(np.bincount(s * n_actions + a)))
     return _finish(
         expected * scale,
         per_state,
         stderr * scale,
         (ci[0] * scale, ci[1] * scale),
         s.size,
-        n_action_pairs,
+        _n_action_pairs(s, a),
         "plugin",
         None,
         base,
         attrs,
         n_bootstrap,
+        layout,
     )

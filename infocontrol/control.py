@@ -101,22 +101,51 @@ def _units(base) -> str:
     return f"log base {float(base):g}"
 
 
+def _sparse(top: int, n: int) -> bool:
+    """Labels whose range is large next to the samples are relabelled (as the estimators do)."""
+    return top > 2 * n + 1024
+
+
+def _relabel(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sorted distinct labels, codes 0..k-1): order-preserving, so every sort inside the
+    kernels, hence every floating-point sum, runs in the same order as on the raw labels."""
+    uniq, codes = np.unique(labels, return_inverse=True)
+    return uniq, np.ascontiguousarray(codes.ravel(), dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Where the kernels' compact state rows go in the output (None: they are the output)."""
+
+    states: np.ndarray | None  # original label of each compact state row
+    n_states: int  # size of the state space: n_states, or the largest label + 1
+    n_out: int  # length of the output's state dim
+    coords: np.ndarray | None  # the output's state coordinate (None: 0..n_out-1)
+    actions: np.ndarray | None  # original label of each compact action (for a policy)
+
+
 def _check_transitions(states, actions, next_states, n_states, n_actions):
-    """Validate (s, a, s') labels; return them as int64 with n_states, n_actions, n_next."""
+    """Validate (s, a, s') labels; return int64 codes, n_states, n_actions, n_next and a layout.
+
+    Sparse labels (e.g. one label of 2**40 among a few samples) are relabelled to 0..k-1 so that
+    memory and time follow the samples and distinct labels, not the largest label.
+    """
     s = check_labels(states, "states")
     a = check_labels(actions, "actions")
     sp = check_labels(next_states, "next_states")
-    check_same_length(states=s, actions=a, next_states=sp)
+    n = check_same_length(states=s, actions=a, next_states=sp)
     top_s = int(s.max()) + 1
+    top_sp = int(sp.max()) + 1
     if n_states is None:
-        n_states = max(top_s, int(sp.max()) + 1)
+        n_out = max(top_s, top_sp)
     else:
-        n_states = check_int(n_states, "n_states", low=1)
-        if top_s > n_states:
-            raise ValueError(
-                f"'states' contains the label {top_s - 1}, but n_states={n_states}: labels must "
-                "be in [0, n_states)."
-            )
+        n_out = check_int(n_states, "n_states", low=1)
+        for name, top in (("states", top_s), ("next_states", top_sp)):
+            if top > n_out:
+                raise ValueError(
+                    f"'{name}' contains the label {top - 1}, but n_states={n_out}: labels must "
+                    "be in [0, n_states)."
+                )
     top_a = int(a.max()) + 1
     if n_actions is None:
         n_actions = top_a
@@ -127,13 +156,46 @@ def _check_transitions(states, actions, next_states, n_states, n_actions):
                 f"'actions' contains the label {top_a - 1}, but n_actions={n_actions}: labels "
                 "must be in [0, n_actions)."
             )
-    n_next = int(sp.max()) + 1
-    if n_next > (2**62) // max(n_actions, 1):
-        # (action, next state) keys would overflow int64: relabel next states compactly.
-        uniq, sp = np.unique(sp, return_inverse=True)
-        sp = np.ascontiguousarray(sp, dtype=np.int64)
+    state_labels, coords, n_rows = None, None, n_out
+    if _sparse(n_out, n):
+        state_labels, s = _relabel(s)
+        n_rows = int(state_labels.size)
+        if n_states is None:  # the output covers the labels that occur, as its coordinate
+            coords = np.union1d(state_labels, sp)
+    action_labels = None
+    if _sparse(top_a, n):
+        action_labels, a = _relabel(a)
+    layout = _Layout(
+        state_labels, n_out, n_out if coords is None else int(coords.size), coords, action_labels
+    )
+    n_compact_actions = n_actions if action_labels is None else int(action_labels.size)
+    n_next = top_sp
+    if _sparse(n_next, n) or n_next > (2**62) // max(n_compact_actions, 1):
+        # (action, next state) keys stay small (and never overflow int64).
+        uniq, sp = _relabel(sp)
         n_next = int(uniq.size)
-    return s, a, sp, n_states, n_actions, n_next
+    return s, a, sp, n_rows, n_actions, n_next, layout
+
+
+_FILL = {"visits": 0, "weight": 0.0, "n_actions_seen": 0, "n_next_states_seen": 0, "n_pairs_seen": 0}
+
+
+def _expand(per_state: dict, layout: _Layout) -> dict:
+    """Per-state columns of the compact state rows placed at their rows of the output."""
+    if layout.states is None:
+        return per_state
+    where = (
+        layout.states
+        if layout.coords is None
+        else np.searchsorted(layout.coords, layout.states)
+    )
+    out = {}
+    for name, values in per_state.items():
+        values = np.asarray(values)
+        column = np.full(layout.n_out, _FILL.get(name, np.nan), dtype=values.dtype)
+        column[where] = values
+        out[name] = column
+    return out
 
 
 def _state_weights(visits: np.ndarray, mode: str, usable: np.ndarray) -> np.ndarray:
@@ -163,7 +225,7 @@ def _bootstrap(estimate_expected, n, children, progress: bool, what: str):
     return stderr, (float(lo), float(hi))
 
 
-def _dataset(per_state: dict, units: str, attrs: dict) -> xr.Dataset:
+def _dataset(per_state: dict, units: str, attrs: dict, coords=None) -> xr.Dataset:
     long_names = {
         "visits": ("number of transitions from the state", "1"),
         "weight": ("weight of the state in the expectation", "1"),
@@ -181,7 +243,8 @@ def _dataset(per_state: dict, units: str, attrs: dict) -> xr.Dataset:
     for name, values in per_state.items():
         long_name, unit = long_names[name]
         data_vars[name] = ("state", values, {"long_name": long_name, "units": unit})
-    return xr.Dataset(data_vars, coords={"state": np.arange(n)}, attrs=attrs)
+    state = np.arange(n) if coords is None else coords
+    return xr.Dataset(data_vars, coords={"state": state}, attrs=attrs)
 
 
 def _per_state_columns(per: dict, weight: np.ndarray, scale: float) -> dict:
@@ -211,14 +274,16 @@ def _finish(
     base,
     attrs,
     n_bootstrap,
+    layout,
 ):
+    per_state = _expand(per_state, layout)
     visits = per_state["visits"]
     n_visited = int(np.count_nonzero(visits))
     units = _units(base)
     attrs = {**attrs, "units": units, "expected": float(expected)}
     return ControlInformation(
         expected=float(expected),
-        per_state=_dataset(per_state, units, attrs),
+        per_state=_dataset(per_state, units, attrs, layout.coords),
         stderr=float(stderr),
         ci=(float(ci[0]), float(ci[1])),
         n_samples=int(n),
@@ -336,7 +401,9 @@ def control_information(
     n_states, n_actions : int, optional
         Number of state and action labels; default: the largest label + 1 (for ``n_states`` the
         largest of ``states`` and ``next_states``, the same state space). ``per_state`` covers
-        states 0..n_states-1.
+        states 0..n_states-1, except when ``n_states`` is not given and the labels are sparse
+        (largest label > 2 n_samples + 1024, e.g. a hash): then it covers the labels that
+        occur in ``states`` or ``next_states``, its ``state`` coordinate holding them.
     base : float, optional
         Logarithm base of the results; ``None`` means nats.
     rng : None, int, numpy.random.SeedSequence or numpy.random.Generator, optional
@@ -375,7 +442,10 @@ def control_information(
     M_s = H_s(S') - sum_a P(a|s) H_s(S' | a) (eqs. 1-3), in nats unless ``base`` is given, and
     ``expected`` = sum_s w_s M_s (eq. 4). Samples are grouped by state with a counting sort and by
     (action, next state) with a sort inside each state: O(N log(N / n_states)) time, O(N) memory,
-    no Python loop over states. A correction multiplies the cost by ``n_shuffles`` (shuffle) or
+    no Python loop over states. Sparse labels are relabelled to 0..k-1 first (order-preserving,
+    so the results are the same), so memory and time follow the samples and the distinct
+    labels, not the largest label (a given ``n_states`` sets only the output's length). A
+    correction multiplies the cost by ``n_shuffles`` (shuffle) or
     by ``1 + 2 n_partitions`` (extrapolation); ``nsb`` is ~20x slower than the others (its
     values for small histograms are memoised).
 
@@ -430,7 +500,7 @@ def control_information(
     n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0)
     n_shuffles = check_int(n_shuffles, "n_shuffles", low=1)
     n_partitions = check_int(n_partitions, "n_partitions", low=1)
-    s, a, sp, n_states, n_actions, n_next = _check_transitions(
+    s, a, sp, n_states, n_actions, n_next, layout = _check_transitions(
         states, actions, next_states, n_states, n_actions
     )
     if correction == "panzeri_treves" and estimator != "plugin":
@@ -438,7 +508,7 @@ def control_information(
             "correction='panzeri_treves' corrects the plug-in bias and needs estimator='plugin'; "
             f"got estimator={estimator!r}."
         )
-    policy_arr = _check_policy(policy, n_states, n_actions, estimator, correction)
+    policy_arr = _check_policy(policy, layout, n_actions, estimator, correction)
 
     seeds = as_seed_sequence(rng, "control_information").spawn(n_bootstrap + 1)
 
@@ -500,23 +570,32 @@ def control_information(
         "state_weights": state_weights,
         "config": json.dumps(config),
     }
-    n_action_pairs = int(np.count_nonzero(np.bincount(s * n_actions + a)))
     return _finish(
         expected * scale,
         per_state,
         stderr * scale,
         (ci[0] * scale, ci[1] * scale),
         s.size,
-        n_action_pairs,
+        _n_action_pairs(s, a),
         estimator,
         correction,
         base,
         attrs,
         n_bootstrap,
+        layout,
     )
 
 
-def _check_policy(policy, n_states, n_actions, estimator, correction) -> np.ndarray:
+def _n_action_pairs(s: np.ndarray, a: np.ndarray) -> int:
+    """Distinct (state, action) pairs of compact codes."""
+    n_a = int(a.max()) + 1
+    return int(np.count_nonzero(np.bincount(s * n_a + a)))
+
+
+def _check_policy(policy, layout, n_actions, estimator, correction) -> np.ndarray:
+    """The policy as (state rows, action codes) of the kernels: rows and columns of the given
+    policy picked by the layout when the labels were relabelled."""
+    n_states = layout.n_states
     if policy is None:
         return np.zeros((0, 0))
     if estimator != "plugin" or correction is not None:
@@ -533,10 +612,18 @@ def _check_policy(policy, n_states, n_actions, estimator, correction) -> np.ndar
                 f"= ({n_states}, {n_actions}); got shape {arr.shape}."
             )
         arr = check_channel(arr[None, :], "policy")
-        return np.ascontiguousarray(np.broadcast_to(arr, (n_states, n_actions)))
+        if layout.actions is not None:
+            arr = arr[:, layout.actions]
+        n_rows = n_states if layout.states is None else layout.states.size
+        return np.ascontiguousarray(np.broadcast_to(arr, (n_rows, arr.shape[1])))
     if arr.ndim != 2 or arr.shape != (n_states, n_actions):
         raise ValueError(
             f"'policy' must have shape (n_actions,) = ({n_actions},) or (n_states, n_actions) = "
             f"({n_states}, {n_actions}); got shape {arr.shape}."
         )
-    return check_channel(arr, "policy")
+    arr = check_channel(arr, "policy")
+    if layout.states is not None:
+        arr = arr[layout.states]
+    if layout.actions is not None:
+        arr = arr[:, layout.actions]
+    return np.ascontiguousarray(arr)

@@ -368,3 +368,68 @@ def test_every_combination_is_finite_on_tiny_data(estimator, correction, sas):
     visited = ci.per_state.visits.values > 0
     assert np.all(np.isfinite(ci.per_state.mutual_information.values[visited]))
     assert np.all(np.isnan(ci.per_state.mutual_information.values[~visited]))
+
+
+# --- sparse labels (issue 10, item 6) ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("measure", [ic.control_information, ic.empowerment])
+def test_a_label_of_2_40_costs_what_its_samples_cost(measure):
+    import tracemalloc
+
+    s, a, sp = [0, 2**40, 0, 2**40], [0, 1, 1, 0], [2**40, 3, 2**40, 0]
+    tracemalloc.start()
+    result = measure(s, a, sp)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 5e6  # bytes; a table over the labels would need 2**40 of them
+    # The output covers the labels that occur, named by its coordinate.
+    assert result.per_state.state.values.tolist() == [0, 3, 2**40]
+    assert result.per_state.visits.values.tolist() == [2, 0, 2]
+    # Same values as on the relabelled data 0, 1, 2.
+    small = measure([0, 2, 0, 2], [0, 1, 1, 0], [2, 1, 2, 0])
+    assert result.expected == small.expected
+    np.testing.assert_array_equal(
+        result.per_state.mutual_information.values, small.per_state.mutual_information.values
+    )
+    # Huge action labels too.
+    huge_a = measure([0, 1, 0, 1], [0, 2**40, 2**41, 0], [1, 3, 2, 0])
+    assert huge_a.expected == measure([0, 1, 0, 1], [0, 1, 2, 0], [1, 3, 2, 0]).expected
+
+
+@pytest.mark.parametrize("measure", [ic.control_information, ic.empowerment])
+def test_n_states_still_sets_the_state_dim_of_sparse_labels(measure):
+    s, a, sp = [0, 70_000, 0, 70_000], [0, 1, 1, 0], [9, 3, 9, 0]
+    result = measure(s, a, sp, n_states=100_000, n_actions=4)
+    assert result.per_state.sizes["state"] == 100_000
+    np.testing.assert_array_equal(result.per_state.state.values, np.arange(100_000))
+    assert result.per_state.visits.values[[0, 70_000]].tolist() == [2, 2]
+    assert result.per_state.visits.values.sum() == 4
+    assert np.isnan(result.per_state.mutual_information.values[1])
+    dense = measure([0, 1, 0, 1], [0, 1, 1, 0], [9, 3, 9, 0], n_states=10)
+    assert result.expected == dense.expected
+
+
+def test_sparse_labels_keep_a_given_policy_aligned():
+    s, a, sp = [0, 5000, 0, 5000, 0], [0, 1, 1, 0, 2], [2, 3, 3, 2, 2]
+    policy = np.zeros((6000, 3))
+    policy[:, 0] = 0.5
+    policy[:, 1] = 0.25
+    policy[:, 2] = 0.25
+    sparse = ic.control_information(s, a, sp, policy=policy, n_states=6000)
+    policy[5000] = [0.2, 0.7, 0.1]  # a row of its own for the sparse state
+    sparse = ic.control_information(s, a, sp, policy=policy, n_states=6000)
+    dense = ic.control_information(
+        [0, 1, 0, 1, 0], a, sp, policy=policy[[0, 5000, 2, 3]], n_states=4
+    )
+    assert sparse.expected == dense.expected
+    one_d = ic.control_information(s, a, sp, policy=[0.5, 0.25, 0.25], n_states=6000)
+    assert one_d.expected == ic.control_information(
+        [0, 1, 0, 1, 0], a, sp, policy=[0.5, 0.25, 0.25], n_states=4
+    ).expected
+
+
+@pytest.mark.parametrize("measure", [ic.control_information, ic.empowerment])
+def test_n_states_below_a_next_state_label_raises(measure):
+    with pytest.raises(ValueError, match=r"'next_states' contains the label 5, but n_states=3"):
+        measure([0, 1], [0, 1], [0, 5], n_states=3)
