@@ -312,7 +312,7 @@ def control_from_walk(cfg: dict, walks: list[dict], run: int) -> list[dict]:
     results = []
     for w in walks:
         disc = shared if shared is not None else fit(w["obs"])
-        s, s_next = disc.transform(w["obs"]), disc.transform(w["nxt"])
+        s, s_next = disc.predict(w["obs"]), disc.predict(w["nxt"])
         row = {"empty_cell_fraction": float(1.0 - np.unique(s).size / n_cells)}
         for k, name in enumerate(cfg["estimates"]):
             est, corr = _parse_estimate(name)

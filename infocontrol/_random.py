@@ -52,3 +52,8 @@ def as_seed_sequence(rng, owner: str | None = None) -> np.random.SeedSequence:
     if rng is None:
         return np.random.SeedSequence()
     return np.random.SeedSequence(rng)
+
+
+def spawn(rng, n: int) -> list[np.random.SeedSequence]:
+    """``n`` independent child SeedSequences of ``rng`` (never ``seed + i``)."""
+    return as_seed_sequence(rng).spawn(n)

@@ -1,7 +1,10 @@
 """Turn continuous states into integer cell labels: Voronoi cells (k-means) and a uniform grid.
 
 The estimators take integer labels and know nothing of cells; this module knows nothing of
-entropy. Both discretizers are scikit-learn transformers (``get_params``, ``clone``, pipelines).
+entropy. Both discretizers follow scikit-learn's ``KBinsDiscretizer(encode="ordinal")`` and
+``KMeans``: ``transform`` gives an (n_samples, 1) int64 column (pipelines, ``set_output``,
+``get_feature_names_out``), ``predict`` / ``fit_predict`` the same labels 1-D, and
+``sklearn.utils.estimator_checks.check_estimator`` passes whole (tests/test_discretize.py).
 """
 
 from __future__ import annotations
@@ -12,7 +15,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.spatial import cKDTree
-from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
+from sklearn.utils.validation import validate_data
 
 from infocontrol._kernels import voronoi as _kern
 from infocontrol._random import as_generator
@@ -92,11 +96,45 @@ def _resolve_n_jobs(n_jobs) -> int:
     return int(n_jobs)
 
 
-def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
-    if X.shape[1] != n_features:
-        raise ValueError(
-            f"'X' has {X.shape[1]} columns, but {owner} was fitted on {n_features} columns."
-        )
+def _check_X(estimator, X, *, reset: bool) -> np.ndarray:
+    """``X`` as C-contiguous float64 of shape (n_samples, n_features), with scikit-learn's own
+    checks and messages: 1-D, empty, complex, sparse or non-finite input, and (``reset=False``)
+    a number of features other than ``n_features_in_``."""
+    X = validate_data(
+        estimator, X, reset=reset, dtype=np.float64, accept_sparse=False, ensure_all_finite=True
+    )
+    return np.ascontiguousarray(X)
+
+
+class _CellLabels(ClassNamePrefixFeaturesOutMixin, TransformerMixin):
+    """The scikit-learn face of a discretizer, as ``KBinsDiscretizer(encode="ordinal")`` and
+    ``KMeans``: ``transform`` gives a 2-D (n_samples, 1) ordinal column (so a Pipeline can go on
+    after it, and ``set_output`` works), ``predict`` the same labels 1-D."""
+
+    @property
+    def _n_features_out(self):
+        return 1
+
+    def _not_fitted(self, attribute: str) -> None:
+        if not hasattr(self, attribute):
+            name = type(self).__name__
+            raise NotFittedError(
+                f"This {name} instance is not fitted yet. Call 'fit' before using this estimator."
+            )
+
+    def transform(self, X):
+        """Cell label of every row of ``X`` as an int64 column of shape (n_samples, 1)."""
+        return self.predict(X)[:, None]
+
+    def fit_predict(self, X, y=None):
+        """Fit to ``X`` and return the cell labels of its rows, shape (n_samples,)."""
+        return self.fit(X).predict(X)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        # The output is int64 cell labels whatever the input's float dtype: none is preserved.
+        tags.transformer_tags.preserves_dtype = []
+        return tags
 
 
 def _categorical_mask(categorical, n_features: int) -> np.ndarray:
@@ -354,7 +392,7 @@ def _lloyd(
     return centers, labels, path[-1], n_iter, np.asarray(path)
 
 
-class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
+class VoronoiDiscretizer(_CellLabels, BaseEstimator):
     """Tessellate a continuous state space into Voronoi cells by k-means (Lloyd's algorithm).
 
     Parameters
@@ -400,8 +438,11 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     Raises
     ------
     ValueError
-        NaN/inf in ``X``, ``n_cells`` larger than the number of distinct points (per categorical
-        group: larger than their total), a wrong number of columns in ``transform``.
+        NaN/inf, complex, 1-D or empty ``X`` and a number of columns other than in ``fit``
+        (scikit-learn's messages); ``n_cells`` larger than the number of distinct points (per
+        categorical group: larger than their total).
+    TypeError
+        Sparse ``X`` (not supported; scikit-learn's message).
     NotFittedError
         ``transform`` before ``fit``.
 
@@ -435,9 +476,11 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     >>> import infocontrol as ic
     >>> X = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.1, 5.0]])
     >>> disc = ic.VoronoiDiscretizer(n_cells=2, rng=0).fit(X)
-    >>> labels = disc.transform(X)
+    >>> labels = disc.predict(X)          # 1-D; disc.transform(X) is the (4, 1) column
     >>> bool(labels[0] == labels[1] != labels[2] == labels[3])
     True
+    >>> disc.transform(X).shape, disc.get_feature_names_out().tolist()
+    ((4, 1), ['voronoidiscretizer0'])
     >>> round(disc.inertia_, 3)
     0.01
     """
@@ -482,7 +525,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
 
     def fit(self, X, y=None):
         """Fit the cells to ``X`` of shape (n_samples, n_features); ``y`` is ignored."""
-        X = check_finite_2d(X, "X")
+        X = _check_X(self, X, reset=True)
         n_cells = check_int(self.n_cells, "n_cells", low=1, owner=_OWNER)
         max_iter = check_int(self.max_iter, "max_iter", low=1, owner=_OWNER)
         tol = check_float(self.tol, "tol", low=0.0, owner=_OWNER)
@@ -490,7 +533,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         if n_cells > X.shape[0]:
             raise ValueError(
                 f"The 'n_cells' parameter of {_OWNER} must not exceed the number of samples "
-                f"({X.shape[0]}). Got {n_cells} instead."
+                f"(n_samples = {X.shape[0]}). Got {n_cells} instead."
             )
         mask = _categorical_mask(self.categorical, X.shape[1])
         if mask.any() and not isinstance(self.init, str):
@@ -500,7 +543,6 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
             )
         gen = as_generator(self.rng, _OWNER)
         tol_abs = tol * float(np.mean(np.var(X, axis=0)))
-        self.n_features_in_ = X.shape[1]
         self._categorical_mask = mask
         if not mask.any():
             centers, assignment = self._seed(X, n_cells, gen)
@@ -577,14 +619,11 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         self._trees = trees
         return self
 
-    def transform(self, X):
-        """Cell label (int64 in [0, n_cells)) of every row of ``X``: its nearest centre."""
-        if not hasattr(self, "cluster_centers_"):
-            raise NotFittedError(
-                f"This {_OWNER} instance is not fitted yet. Call 'fit' before 'transform'."
-            )
-        X = check_finite_2d(X, "X")
-        _check_columns(X, self.n_features_in_, _OWNER)
+    def predict(self, X):
+        """Cell label (int64 in [0, n_cells)) of every row of ``X``, its nearest centre, as a
+        1-D array of shape (n_samples,) (``transform`` gives the same as a column)."""
+        self._not_fitted("cluster_centers_")
+        X = _check_X(self, X, reset=False)
         mask = self._categorical_mask
         if not mask.any():
             tree = self._trees[0] if self._trees else cKDTree(self.cluster_centers_)
@@ -606,12 +645,16 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
             )
         return labels
 
-    def fit_transform(self, X, y=None):
-        """Fit to ``X`` and return the training labels (``labels_``)."""
+    def fit_predict(self, X, y=None):
+        """Fit to ``X`` and return the training labels (``labels_``), shape (n_samples,)."""
         return self.fit(X).labels_.copy()
 
+    def fit_transform(self, X, y=None):
+        """Fit to ``X`` and return the training labels as a column of shape (n_samples, 1)."""
+        return self.fit(X).labels_[:, None].copy()
 
-class GridDiscretizer(TransformerMixin, BaseEstimator):
+
+class GridDiscretizer(_CellLabels, BaseEstimator):
     """Uniform bins per dimension: the simple baseline to the Voronoi tessellation.
 
     Parameters
@@ -634,7 +677,10 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
     Raises
     ------
     ValueError
-        NaN/inf in ``X``, bad ``n_bins`` or ``bounds``, more than 2**62 cells, wrong columns.
+        NaN/inf, complex, 1-D or empty ``X`` and a number of columns other than in ``fit``
+        (scikit-learn's messages); bad ``n_bins`` or ``bounds``, more than 2**62 cells.
+    TypeError
+        Sparse ``X`` (not supported; scikit-learn's message).
     NotFittedError
         ``transform`` before ``fit``.
 
@@ -649,8 +695,10 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
     >>> import numpy as np
     >>> import infocontrol as ic
     >>> grid = ic.GridDiscretizer(n_bins=2, bounds=[[0, 1], [0, 1]])
-    >>> grid.fit_transform(np.array([[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])).tolist()
+    >>> grid.fit_predict(np.array([[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])).tolist()
     [0, 1, 2, 3]
+    >>> grid.predict([[1e18, -5.0]]).tolist()   # outside the bounds: the edge bins
+    [2]
     """
 
     def __init__(self, n_bins=10, *, bounds=None):
@@ -659,7 +707,7 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
 
     def fit(self, X, y=None):
         """Fix the bin edges from ``bounds`` or from the range of ``X``; ``y`` is ignored."""
-        X = check_finite_2d(X, "X")
+        X = _check_X(self, X, reset=True)
         n_features = X.shape[1]
         if isinstance(self.n_bins, numbers.Integral) and not isinstance(self.n_bins, bool):
             bins = np.full(n_features, check_int(self.n_bins, "n_bins", low=1, owner="Grid"))
@@ -696,20 +744,24 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
         self.bin_edges_ = edges
         self.n_bins_ = bins.astype(np.int64)
         self.n_cells_ = int(np.prod(self.n_bins_))
-        self.n_features_in_ = n_features
         return self
 
-    def transform(self, X):
-        """Row-major grid-cell index (int64) of every row of ``X``."""
-        if not hasattr(self, "bin_edges_"):
-            raise NotFittedError(
-                "This GridDiscretizer instance is not fitted yet. Call 'fit' before 'transform'."
-            )
-        X = check_finite_2d(X, "X")
-        _check_columns(X, self.n_features_in_, "GridDiscretizer")
+    def predict(self, X):
+        """Row-major grid-cell index (int64) of every row of ``X``, shape (n_samples,)
+        (``transform`` gives the same as a column)."""
+        self._not_fitted("bin_edges_")
+        X = _check_X(self, X, reset=False)
         lo, hi = self.bin_edges_[:, 0], self.bin_edges_[:, 1]
-        width = np.where(hi > lo, hi - lo, 1.0)
-        idx = np.floor((X - lo) / width * self.n_bins_).astype(np.int64)
-        np.clip(idx, 0, self.n_bins_ - 1, out=idx)
+        with np.errstate(over="ignore", invalid="ignore"):
+            width = np.where(hi > lo, hi - lo, 1.0)
+            position = (X - lo) / width * self.n_bins_
+        if not np.all(np.isfinite(width)) or not np.all(np.isfinite(position)):
+            # Edges or values near the float64 limit: the same ratio on halved values, which
+            # cannot overflow (|x/2 - lo/2| <= max|float|); infinities land in the edge bins.
+            with np.errstate(over="ignore"):
+                half = np.where(hi > lo, hi / 2 - lo / 2, 1.0)
+                position = (X / 2 - lo / 2) / half * self.n_bins_
+        # Clipped as floats, then cast: a cast of 1e19 to int64 would wrap to a negative index.
+        idx = np.clip(np.floor(position), 0, self.n_bins_ - 1).astype(np.int64)
         strides = np.concatenate([np.cumprod(self.n_bins_[::-1])[::-1][1:], [1]])
         return np.ascontiguousarray(idx @ strides, dtype=np.int64)

@@ -1,11 +1,14 @@
 """Exceptions and warnings raised by infocontrol."""
 
+from sklearn.exceptions import NotFittedError as _SklearnNotFittedError
 
-class NotFittedError(ValueError, AttributeError):
+
+class NotFittedError(_SklearnNotFittedError):
     """Raised when a transformer or estimator is used before ``fit``.
 
-    Inherits from both ValueError and AttributeError, as scikit-learn's does, so that
-    ``sklearn.utils.validation.check_is_fitted`` callers and plain ``except ValueError`` both work.
+    A subclass of scikit-learn's (itself a ValueError and an AttributeError), so that code and
+    scikit-learn's estimator checks catching ``sklearn.exceptions.NotFittedError`` and plain
+    ``except ValueError`` all work.
     """
 
 

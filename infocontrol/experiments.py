@@ -99,6 +99,20 @@ def _fit_discretizer(template, X: np.ndarray, seed: np.random.SeedSequence):
     return disc.fit(X)
 
 
+def _cell_labels(disc, X: np.ndarray) -> np.ndarray:
+    """1-D cell labels: ``predict`` where the discretizer has it (ours, KMeans), else
+    ``transform``'s single column (e.g. KBinsDiscretizer(encode="ordinal") on one feature)."""
+    labels = np.asarray(disc.predict(X) if hasattr(disc, "predict") else disc.transform(X))
+    if labels.ndim == 2 and labels.shape[1] == 1:
+        labels = labels[:, 0]
+    if labels.ndim != 1:
+        raise ValueError(
+            f"The discretizer {type(disc).__name__} must give one label per row (predict, or a "
+            f"transform with one column); its output has shape {labels.shape}."
+        )
+    return labels
+
+
 def _inertia(disc, X: np.ndarray, labels: np.ndarray) -> float:
     centres = getattr(disc, "cluster_centers_", None)
     if centres is None:
@@ -148,8 +162,8 @@ class _RunUnit:
             disc = _fit_discretizer(
                 self.discretizer, np.vstack([tr.observations, tr.next_observations]), disc_seed
             )
-        s = disc.transform(tr.observations)
-        s_next = disc.transform(tr.next_observations)
+        s = _cell_labels(disc, tr.observations)
+        s_next = _cell_labels(disc, tr.next_observations)
         n_cells = _n_cells_of(disc, config["n_cells"])
         ci = control_information(
             s,
@@ -380,7 +394,8 @@ _SHARED_DOC = """
         (``"extrapolation"`` helps Grassberger further at ~20 per state with
         near-deterministic actions, at ~9 times the cost).
     discretizer : transformer, optional
-        Unfitted scikit-learn style transformer mapping observations to int labels; cloned and
+        Unfitted scikit-learn style estimator mapping observations to int labels, through
+        ``predict`` (1-D, as ours and KMeans) or else a one-column ``transform``; cloned and
         fitted per run (its ``rng``, if any, is set from the run's seed). Default:
         ``VoronoiDiscretizer(n_cells)``.
     tessellation : {"per_run", "shared"}, default="per_run"

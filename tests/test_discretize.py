@@ -52,7 +52,7 @@ def test_fit_labels_are_nearest_centres_and_centres_are_cell_means(n, d, k, seed
     assert counts.min() >= 1
     for c in range(k):
         np.testing.assert_allclose(disc.cluster_centers_[c], X[labels == c].mean(axis=0))
-    np.testing.assert_array_equal(disc.transform(X), nearest if k > 0 else labels)
+    np.testing.assert_array_equal(disc.predict(X), nearest if k > 0 else labels)
 
 
 @settings(max_examples=25)
@@ -135,7 +135,7 @@ def test_recovers_well_separated_points_exactly():
     rng = np.random.default_rng(1)
     points = 10.0 * np.array([[i, j] for i in range(4) for j in range(3)], dtype=float)
     X = points[rng.integers(len(points), size=2000)] + 0.01 * rng.normal(size=(2000, 2))
-    labels = VoronoiDiscretizer(len(points), rng=0).fit_transform(X)
+    labels = VoronoiDiscretizer(len(points), rng=0).fit_predict(X)
     truth = naive_nearest(X, points)[0]
     # Same partition up to relabelling: a bijection between cells and points.
     pairs = set(zip(labels.tolist(), truth.tolist(), strict=True))
@@ -193,7 +193,7 @@ def test_categorical_values_never_share_a_cell_and_cells_are_proportional():
     pick = rng.choice(3, size=n, p=[0.6, 0.3, 0.1])
     X = np.column_stack([rng.normal(size=(n, 2)), np.eye(3)[pick]])
     disc = VoronoiDiscretizer(30, categorical=[2, 3, 4], rng=0).fit(X)
-    labels = disc.transform(X)
+    labels = disc.predict(X)
     np.testing.assert_array_equal(labels, disc.labels_)
     for c in np.unique(labels):
         assert len(np.unique(pick[labels == c])) == 1
@@ -208,7 +208,7 @@ def test_categorical_values_never_share_a_cell_and_cells_are_proportional():
     again = VoronoiDiscretizer(30, categorical=mask, rng=0).fit(X)
     np.testing.assert_array_equal(again.labels_, disc.labels_)
     with pytest.raises(ValueError, match="categorical values"):
-        disc.transform(np.array([[0.0, 0.0, 1.0, 1.0, 0.0]]))
+        disc.predict(np.array([[0.0, 0.0, 1.0, 1.0, 0.0]]))
 
 
 def test_bad_input_is_named():
@@ -217,7 +217,7 @@ def test_bad_input_is_named():
         VoronoiDiscretizer(0).fit(X)
     with pytest.raises(TypeError, match="'n_cells'"):
         VoronoiDiscretizer(2.5).fit(X)
-    with pytest.raises(ValueError, match="'X' contains NaN"):
+    with pytest.raises(ValueError, match="Input X contains NaN"):
         VoronoiDiscretizer(2).fit(np.array([[0.0, np.nan], [1.0, 1.0]]))
     with pytest.raises(ValueError, match="distinct points \\(3\\)"):
         VoronoiDiscretizer(4).fit(np.repeat(np.eye(3), 5, axis=0))
@@ -227,7 +227,7 @@ def test_bad_input_is_named():
         VoronoiDiscretizer(11).fit(X)
     with pytest.raises(NotFittedError, match="not fitted"):
         VoronoiDiscretizer(2).transform(X)
-    with pytest.raises(ValueError, match="'X' has 3 columns.*fitted on 2"):
+    with pytest.raises(ValueError, match="X has 3 features, but VoronoiDiscretizer is expecting 2 features"):
         VoronoiDiscretizer(2, rng=0).fit(X).transform(np.zeros((1, 3)))
     with pytest.raises(ValueError, match="'init' parameter"):
         VoronoiDiscretizer(2, init="nonsense").fit(X)
@@ -315,7 +315,7 @@ def test_grid_matches_a_digitize_reference():
     rng = np.random.default_rng(0)
     X = rng.uniform(-1, 3, size=(400, 3))
     grid = GridDiscretizer(n_bins=[2, 3, 4]).fit(X)
-    labels = grid.transform(X)
+    labels = grid.predict(X)
     lo, hi = X.min(axis=0), X.max(axis=0)
     ref = []
     for j, b in enumerate([2, 3, 4]):
@@ -325,7 +325,7 @@ def test_grid_matches_a_digitize_reference():
     np.testing.assert_array_equal(labels, expected)
     assert grid.n_cells_ == 24 and labels.dtype == np.int64
     # Values outside the bounds go to the edge bins.
-    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).transform(
+    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).predict(
         [[-5.0], [9.0]]
     ).tolist() == [0, 1]
     with pytest.raises(ValueError, match="'n_bins'"):
@@ -355,3 +355,60 @@ def test_coincident_initial_centres_still_end_in_a_valid_partition():
     assigned = ((X - disc.cluster_centers_[disc.labels_]) ** 2).sum(axis=1)
     np.testing.assert_allclose(assigned, d2, rtol=1e-9, atol=1e-12)
     assert np.bincount(disc.labels_, minlength=10).min() >= 1
+
+
+# --- scikit-learn conventions (issue 10, items 8 and 11) ---------------------------------------
+
+from sklearn.utils.estimator_checks import parametrize_with_checks  # noqa: E402
+
+_DISCRETIZERS = [VoronoiDiscretizer(n_cells=3, rng=0), GridDiscretizer(n_bins=3)]
+
+
+@parametrize_with_checks(_DISCRETIZERS)
+def test_scikit_learn_estimator_checks(estimator, check):
+    check(estimator)
+
+
+@pytest.mark.parametrize("disc", _DISCRETIZERS, ids=lambda d: type(d).__name__)
+def test_transform_is_a_column_predict_is_1d_and_a_pipeline_goes_on(disc):
+    from sklearn.base import clone
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import OneHotEncoder
+
+    X = np.random.default_rng(0).normal(size=(60, 2))
+    fitted = clone(disc).fit(X)
+    labels = fitted.predict(X)
+    assert labels.shape == (60,) and labels.dtype == np.int64
+    np.testing.assert_array_equal(fitted.transform(X), labels[:, None])
+    np.testing.assert_array_equal(clone(disc).fit_transform(X), labels[:, None])
+    np.testing.assert_array_equal(clone(disc).fit_predict(X), labels)
+    name = type(disc).__name__.lower()
+    assert fitted.get_feature_names_out().tolist() == [f"{name}0"]
+    # A step after the discretizer sees one categorical column.
+    pipe = make_pipeline(clone(disc), OneHotEncoder(sparse_output=False)).fit(X)
+    onehot = pipe.transform(X)
+    assert onehot.shape == (60, len(np.unique(labels)))
+    np.testing.assert_array_equal(onehot.argmax(axis=1), np.unique(labels, return_inverse=True)[1])
+    frame = clone(disc).set_output(transform="pandas").fit(X).transform(X)
+    assert list(frame.columns) == [f"{name}0"]
+    np.testing.assert_array_equal(frame.to_numpy()[:, 0], labels)
+
+
+@pytest.mark.parametrize("disc", _DISCRETIZERS, ids=lambda d: type(d).__name__)
+def test_bad_data_gets_scikit_learn_messages(disc):
+    import scipy.sparse
+
+    X = np.random.default_rng(0).normal(size=(20, 2))
+    with pytest.raises(ValueError, match="Reshape your data"):
+        disc.fit(X[:, 0])
+    with pytest.raises(ValueError, match="0 sample"):
+        disc.fit(np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="Complex data not supported"):
+        disc.fit(X + 1j)
+    with pytest.raises(TypeError, match="Sparse data was passed"):
+        disc.fit(scipy.sparse.csr_matrix(X))
+    fitted = disc.fit(X)
+    with pytest.raises(ValueError, match="X has 3 features, but .* is expecting 2 features"):
+        fitted.predict(np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="Reshape your data"):
+        fitted.predict(X[:, 0])

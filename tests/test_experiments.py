@@ -39,7 +39,7 @@ def small_ranking(executor, **kw):
 def test_voronoi_cells_recover_the_states_of_the_walk():
     env = make_mdp()
     tr = ic.random_walk(env, 3000, rng=0)
-    labels = ic.VoronoiDiscretizer(N_STATES, rng=0).fit_transform(tr.observations)
+    labels = ic.VoronoiDiscretizer(N_STATES, rng=0).fit_predict(tr.observations)
     truth = np.argmin(((tr.observations[:, None] - env.positions[None]) ** 2).sum(-1), axis=1)
     assert len(set(zip(labels.tolist(), truth.tolist(), strict=True))) == N_STATES
 
