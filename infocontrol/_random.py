@@ -11,8 +11,7 @@ import numbers
 import numpy as np
 
 _EXPECTED = (
-    "None, an int in the range [0, inf), a numpy.random.SeedSequence or a "
-    "numpy.random.Generator"
+    "None, an int in the range [0, inf), a numpy.random.SeedSequence or a numpy.random.Generator"
 )
 
 

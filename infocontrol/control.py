@@ -177,7 +177,13 @@ def _check_transitions(states, actions, next_states, n_states, n_actions):
     return s, a, sp, n_rows, n_actions, n_next, layout
 
 
-_FILL = {"visits": 0, "weight": 0.0, "n_actions_seen": 0, "n_next_states_seen": 0, "n_pairs_seen": 0}
+_FILL = {
+    "visits": 0,
+    "weight": 0.0,
+    "n_actions_seen": 0,
+    "n_next_states_seen": 0,
+    "n_pairs_seen": 0,
+}
 
 
 def _expand(per_state: dict, layout: _Layout) -> dict:
@@ -185,9 +191,7 @@ def _expand(per_state: dict, layout: _Layout) -> dict:
     if layout.states is None:
         return per_state
     where = (
-        layout.states
-        if layout.coords is None
-        else np.searchsorted(layout.coords, layout.states)
+        layout.states if layout.coords is None else np.searchsorted(layout.coords, layout.states)
     )
     out = {}
     for name, values in per_state.items():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numbers
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -104,6 +105,59 @@ def _check_X(estimator, X, *, reset: bool) -> np.ndarray:
         estimator, X, reset=reset, dtype=np.float64, accept_sparse=False, ensure_all_finite=True
     )
     return np.ascontiguousarray(X)
+
+
+# Data whose largest magnitude lies outside [2**-400, 2**400] is fitted scaled by a power of two
+# (exact: the same labels, and centres that are the same numbers times 2**k): squared distances
+# of raw values near 1e154 overflow and those of values near 1e-170 underflow. Inside the
+# range nothing is scaled, so ordinary results are unchanged bit for bit.
+_SAFE_EXPONENT = 400
+# A row farther than this many times the centres' reach from their mean is labelled by the
+# exact identity |x - c|^2 - |x - m|^2 = |c - m|^2 - 2 (x - m).(c - m), divided by |x - m|:
+# its direct squared distances would all round to the same number.
+_FAR = 2.0**20
+_FAR_BLOCK = 1 << 20  # entries of one block of far rows x centres
+
+
+def _scale_exponent(X: np.ndarray) -> int:
+    """0 for data inside the safe range, else k such that max |X| * 2**-k lies in [0.5, 1)."""
+    top = float(np.abs(X).max()) if X.size else 0.0
+    if top == 0.0 or 2.0**-_SAFE_EXPONENT <= top <= 2.0**_SAFE_EXPONENT:
+        return 0
+    return int(np.frexp(top)[1])
+
+
+def _nearest_centres(tree: cKDTree, X_scaled: np.ndarray, X: np.ndarray, exponent: int):
+    """Index of the nearest centre of ``tree`` (built on centres * 2**-exponent) for each row of
+    ``X`` (given also as ``X_scaled`` = X * 2**-exponent, possibly inf where that overflows)."""
+    centres = tree.data
+    mid = centres.mean(axis=0)
+    reach = float(np.sqrt(((centres - mid) ** 2).sum(axis=1)).max())
+    with np.errstate(over="ignore", invalid="ignore"):
+        far = ~(np.abs(X_scaled - mid).max(axis=1) <= _FAR * max(reach, np.finfo(float).tiny))
+    if not far.any():
+        return np.ascontiguousarray(tree.query(X_scaled, workers=-1)[1], dtype=np.int64)
+    labels = np.empty(X.shape[0], dtype=np.int64)
+    near = ~far
+    if near.any():
+        labels[near] = tree.query(X_scaled[near], workers=-1)[1]
+    # Far rows: direction u and distance of x - m without overflow (halved, then normalised).
+    half = X[far] / 2 - np.ldexp(mid, exponent) / 2
+    big = np.abs(half).max(axis=1, keepdims=True)
+    w = half / big
+    norm = np.sqrt((w * w).sum(axis=1, keepdims=True))
+    u = w / norm
+    with np.errstate(over="ignore"):
+        distance = np.ldexp(2.0 * big[:, 0] * norm[:, 0], -exponent)  # |x - m|, scaled units
+    offsets = centres - mid
+    spread = (offsets * offsets).sum(axis=1)
+    step = max(1, _FAR_BLOCK // centres.shape[0])
+    out = np.empty(u.shape[0], dtype=np.int64)
+    for i in range(0, u.shape[0], step):
+        score = spread[None, :] / distance[i : i + step, None] - 2.0 * (u[i : i + step] @ offsets.T)
+        out[i : i + step] = np.argmin(score, axis=1)
+    labels[far] = out
+    return labels
 
 
 class _CellLabels(ClassNamePrefixFeaturesOutMixin, TransformerMixin):
@@ -218,6 +272,12 @@ def _kmeans_plusplus(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> n
     )
     if chosen[-1] < 0:
         n_distinct = np.unique(X, axis=0).shape[0]
+        if n_distinct >= n_cells:
+            raise ValueError(
+                f"'X' has {n_distinct} distinct points, but fewer than n_cells={n_cells} of them "
+                "are apart in float64 squared distances: some coordinates differ by less than "
+                "~1e-154 of the largest one, and their squares vanish. Rescale those features."
+            )
         raise ValueError(
             f"The 'n_cells' parameter of {_OWNER} must not exceed the number of distinct points "
             f"({n_distinct}). Got {n_cells} instead."
@@ -464,6 +524,13 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
     scikit-learn's. Distances are Euclidean in the units of ``X``: standardise features with
     different units first. Labels are int64 in [0, n_cells).
 
+    Any finite ``X`` works: data whose largest magnitude is outside [2**-400, 2**400] (e.g.
+    near 1e154, where squared distances overflow, or 1e-170, where they underflow) is fitted
+    scaled by a power of two, which is exact (the same labels, the centres times 2**k);
+    ``predict`` labels a row far from every centre (beyond 2**20 times their spread) by the
+    exact identity |x - c|^2 - |x - m|^2 = |c - m|^2 - 2 (x - m).(c - m). ``inertia_`` is inf
+    (with a RuntimeWarning) only when it exceeds float64's range in the units of ``X``.
+
     References
     ----------
     .. [1] S. Lloyd, "Least squares quantization in PCM", IEEE Trans. Inf. Theory 28 (1982).
@@ -504,7 +571,7 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
         self.n_jobs = n_jobs
         self.rng = rng
 
-    def _seed(self, X, n_cells, gen):
+    def _seed(self, X, n_cells, gen, exponent=0):
         if isinstance(self.init, str):
             if self.init == "k-means++":
                 return _kmeans_plusplus(X, n_cells, gen)
@@ -515,7 +582,7 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
                 f"The 'init' parameter of {_OWNER} must be 'k-means++', 'random' or an array of "
                 f"shape (n_cells, n_features). Got {self.init!r} instead."
             )
-        centers = check_finite_2d(self.init, "init")
+        centers = np.ldexp(check_finite_2d(self.init, "init"), -exponent)
         if centers.shape != (n_cells, X.shape[1]):
             raise ValueError(
                 f"The 'init' parameter of {_OWNER} must have shape (n_cells, n_features) = "
@@ -542,10 +609,14 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
                 "'categorical' columns are given."
             )
         gen = as_generator(self.rng, _OWNER)
+        exponent = _scale_exponent(X)
+        if exponent:
+            X = np.ldexp(X, -exponent)
         tol_abs = tol * float(np.mean(np.var(X, axis=0)))
         self._categorical_mask = mask
+        self._exponent = exponent
         if not mask.any():
-            centers, assignment = self._seed(X, n_cells, gen)
+            centers, assignment = self._seed(X, n_cells, gen, exponent)
             with _RowChunks(n_threads) as chunks:
                 centers, labels, inertia, n_iter, path = _lloyd(
                     X, centers, max_iter, tol_abs, assignment, chunks
@@ -558,9 +629,22 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
             self._group_keys = np.zeros((1, 0))
             self._group_offsets = np.array([0, n_cells], dtype=np.int64)
             self._trees = [cKDTree(centers)]
-            return self
-        with _RowChunks(n_threads) as chunks:
-            return self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen, chunks)
+        else:
+            with _RowChunks(n_threads) as chunks:
+                self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen, chunks)
+        if exponent:  # back to the units of X (exact); the trees stay in the scaled units
+            self.cluster_centers_ = np.ldexp(self.cluster_centers_, exponent)
+            with np.errstate(over="ignore"):
+                self.inertia_ = float(np.ldexp(self.inertia_, 2 * exponent))
+                self.inertia_path_ = np.ldexp(self.inertia_path_, 2 * exponent)
+            if not np.isfinite(self.inertia_):
+                warnings.warn(
+                    f"The inertia of {_OWNER} exceeds the float64 range (1.8e308) in the units of "
+                    "X and is reported as inf; the cells and labels are exact.",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+        return self
 
     def _fit_categorical(self, X, n_cells, max_iter, tol_abs, mask, gen, chunks):
         cont = ~mask
@@ -596,7 +680,7 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
                 c = np.zeros((1, 0))
                 lab, inert, n_it, p = np.zeros(r.size, dtype=np.int64), 0.0, 0, np.zeros(1)
             else:
-                seed, assignment = self._seed(part, int(alloc[g]), gen)
+                seed, assignment = self._seed(part, int(alloc[g]), gen, self._exponent)
                 c, lab, inert, n_it, p = _lloyd(part, seed, max_iter, tol_abs, assignment, chunks)
             sl = slice(offsets[g], offsets[g + 1])
             block = centers[sl]
@@ -624,18 +708,26 @@ class VoronoiDiscretizer(_CellLabels, BaseEstimator):
         1-D array of shape (n_samples,) (``transform`` gives the same as a column)."""
         self._not_fitted("cluster_centers_")
         X = _check_X(self, X, reset=False)
+        exponent = getattr(self, "_exponent", 0)
+        X_scaled = X
+        if exponent:
+            with np.errstate(over="ignore"):
+                X_scaled = np.ldexp(X, -exponent)
         mask = self._categorical_mask
         if not mask.any():
-            tree = self._trees[0] if self._trees else cKDTree(self.cluster_centers_)
-            return np.ascontiguousarray(tree.query(X, workers=-1)[1], dtype=np.int64)
+            return _nearest_centres(self._trees[0], X_scaled, X, exponent)
         labels = np.full(X.shape[0], -1, dtype=np.int64)
-        cat, cont = X[:, mask], X[:, ~mask]
+        cat, cont, cont_scaled = X_scaled[:, mask], X[:, ~mask], X_scaled[:, ~mask]
         for g, key in enumerate(self._group_keys):
             rows = np.flatnonzero(np.all(cat == key, axis=1))
             if rows.size == 0:
                 continue
             tree = self._trees[g]
-            local = 0 if tree is None else tree.query(cont[rows], workers=-1)[1]
+            local = (
+                0
+                if tree is None
+                else _nearest_centres(tree, cont_scaled[rows], cont[rows], exponent)
+            )
             labels[rows] = self._group_offsets[g] + local
         unseen = np.flatnonzero(labels < 0)
         if unseen.size:

@@ -83,8 +83,9 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
     ValueError
         If ``counts`` is empty, not 1-D, sums to zero or holds negative, NaN or non-integer
         values; if it sums to more than 2**53 (float64 holds whole numbers exactly only up to
-        there; a float count of 1e30 or a uint64 count of 2**63 is refused, not wrapped); if ``estimator`` is unknown (the message lists the valid names); if
-        ``alphabet_size`` is smaller than the number of non-empty bins; if ``base`` <= 0 or 1.
+        there; a float count of 1e30 or a uint64 count of 2**63 is refused, not wrapped); if
+        ``estimator`` is unknown (the message lists the valid names); if ``alphabet_size`` is
+        smaller than the number of non-empty bins; if ``base`` <= 0 or 1.
     TypeError
         If ``counts`` is not numeric or ``alphabet_size`` is not an int.
 
@@ -112,7 +113,8 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
       frequencies (unseen bins included).
 
     Every estimator is exact to a few ulps (of ln N) for totals up to 2**53, tested at 2**40
-    and 2**52 against 50-digit references. Cost is O(K-hat) for all but ``nsb``, which is O(~550 x number of distinct count values).
+    and 2**52 against 50-digit references. Cost is O(K-hat) for all but ``nsb``, which is
+    O(~550 x number of distinct count values).
     Which estimator removes the most bias depends on N/K: see the README's table.
 
     References

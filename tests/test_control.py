@@ -424,9 +424,12 @@ def test_sparse_labels_keep_a_given_policy_aligned():
     )
     assert sparse.expected == dense.expected
     one_d = ic.control_information(s, a, sp, policy=[0.5, 0.25, 0.25], n_states=6000)
-    assert one_d.expected == ic.control_information(
-        [0, 1, 0, 1, 0], a, sp, policy=[0.5, 0.25, 0.25], n_states=4
-    ).expected
+    assert (
+        one_d.expected
+        == ic.control_information(
+            [0, 1, 0, 1, 0], a, sp, policy=[0.5, 0.25, 0.25], n_states=4
+        ).expected
+    )
 
 
 @pytest.mark.parametrize("measure", [ic.control_information, ic.empowerment])

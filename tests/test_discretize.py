@@ -1,5 +1,7 @@
 """VoronoiDiscretizer and GridDiscretizer against brute-force references and their promises."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -227,7 +229,9 @@ def test_bad_input_is_named():
         VoronoiDiscretizer(11).fit(X)
     with pytest.raises(NotFittedError, match="not fitted"):
         VoronoiDiscretizer(2).transform(X)
-    with pytest.raises(ValueError, match="X has 3 features, but VoronoiDiscretizer is expecting 2 features"):
+    with pytest.raises(
+        ValueError, match="X has 3 features, but VoronoiDiscretizer is expecting 2 features"
+    ):
         VoronoiDiscretizer(2, rng=0).fit(X).transform(np.zeros((1, 3)))
     with pytest.raises(ValueError, match="'init' parameter"):
         VoronoiDiscretizer(2, init="nonsense").fit(X)
@@ -325,9 +329,10 @@ def test_grid_matches_a_digitize_reference():
     np.testing.assert_array_equal(labels, expected)
     assert grid.n_cells_ == 24 and labels.dtype == np.int64
     # Values outside the bounds go to the edge bins.
-    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).predict(
-        [[-5.0], [9.0]]
-    ).tolist() == [0, 1]
+    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).predict([[-5.0], [9.0]]).tolist() == [
+        0,
+        1,
+    ]
     with pytest.raises(ValueError, match="'n_bins'"):
         GridDiscretizer(n_bins=[2, 3]).fit(X)
     with pytest.raises(ValueError, match="'bounds'"):
@@ -412,3 +417,73 @@ def test_bad_data_gets_scikit_learn_messages(disc):
         fitted.predict(np.zeros((4, 3)))
     with pytest.raises(ValueError, match="Reshape your data"):
         fitted.predict(X[:, 0])
+
+
+# --- any finite input (issue 10, item 7) -------------------------------------------------------
+
+
+def _exact_nearest(centres, row):
+    """Nearest centre by exact rational arithmetic (floats are rationals)."""
+    from fractions import Fraction
+
+    x = [Fraction(v) for v in row]
+    dist = [sum((xi - Fraction(c)) ** 2 for xi, c in zip(x, cen, strict=True)) for cen in centres]
+    return int(min(range(len(dist)), key=dist.__getitem__))
+
+
+@pytest.mark.parametrize("exponent", [510, 512, 1000, -565, -1000, 0])
+def test_voronoi_is_exact_at_any_scale(exponent):
+    # 2**510 ~ 3e153, 2**512 ~ 1e154, 2**-565 ~ 1e-170: squared distances over- or underflow.
+    base = np.random.default_rng(0).normal(size=(400, 3))
+    ref = VoronoiDiscretizer(7, rng=0).fit(base)
+    X = np.ldexp(base, exponent)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an inertia beyond 1.8e308 is inf
+        disc = VoronoiDiscretizer(7, rng=0).fit(X)
+    np.testing.assert_array_equal(disc.labels_, ref.labels_)
+    np.testing.assert_array_equal(disc.cluster_centers_, np.ldexp(ref.cluster_centers_, exponent))
+    np.testing.assert_array_equal(disc.predict(X), ref.labels_)
+    with np.errstate(over="ignore"):
+        assert disc.inertia_ == np.ldexp(ref.inertia_, 2 * exponent)
+    assert disc.n_iter_ == ref.n_iter_
+
+
+def test_voronoi_warns_when_the_inertia_leaves_the_float_range():
+    X = np.ldexp(np.random.default_rng(0).normal(size=(50, 2)), 600)
+    with pytest.warns(RuntimeWarning, match="inertia .* exceeds the float64 range"):
+        disc = VoronoiDiscretizer(3, rng=0).fit(X)
+    assert disc.inertia_ == np.inf and np.all(np.isfinite(disc.cluster_centers_))
+
+
+@pytest.mark.parametrize("fit_exponent", [0, 600, -600])
+@pytest.mark.parametrize("far", [1e20, 1e100, 1e155, 1e300, 1.7e308, 1e-170])
+def test_voronoi_predict_labels_far_rows_exactly(fit_exponent, far):
+    base = np.random.default_rng(1).normal(size=(200, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        disc = VoronoiDiscretizer(6, rng=0).fit(np.ldexp(base, fit_exponent))
+    rows = np.array([[far, 0.5 * far], [-far, 0.25 * far], [0.1 * far, -far], [far, far]])
+    labels = disc.predict(rows)
+    assert labels.dtype == np.int64 and np.all((labels >= 0) & (labels < 6))
+    expected = [_exact_nearest(disc.cluster_centers_, r) for r in rows]
+    assert labels.tolist() == expected
+
+
+def test_voronoi_names_coordinates_whose_squares_vanish():
+    X = np.array([[1.0, 0.0], [1.0, 1e-200], [1.0, 2e-200], [1.0, 3e-200]])
+    with pytest.raises(ValueError, match="4 distinct points.*squares vanish"):
+        VoronoiDiscretizer(3, rng=0).fit(X)
+
+
+def test_grid_puts_far_values_in_the_edge_bins():
+    grid = GridDiscretizer(n_bins=[4, 3], bounds=[[0.0, 1.0], [-1.0, 1.0]]).fit(np.zeros((1, 2)))
+    rows = [[1e18, 0.0], [-1e18, 0.0], [1.7e308, -1.7e308], [0.5, 1e300], [-1.7e308, 5e-324]]
+    assert grid.predict(rows).tolist() == [3 * 3 + 1, 0 * 3 + 1, 3 * 3 + 0, 2 * 3 + 2, 1]
+    wide = GridDiscretizer(n_bins=4, bounds=[[-1.5e308, 1.5e308]]).fit(np.zeros((1, 1)))
+    assert wide.predict([[-1.7e308], [-1e308], [0.0], [1e308], [1.79e308]]).tolist() == [
+        0,
+        0,
+        2,
+        3,
+        3,
+    ]

@@ -320,7 +320,9 @@ def test_entropy_rejects_totals_beyond_2_53(estimator, counts):
 
 
 def test_entropy_accepts_a_total_of_exactly_2_53():
-    assert ic.entropy([2**52, 2**52], estimator="jackknife") == pytest.approx(np.log(2.0), abs=1e-15)
+    assert ic.entropy([2**52, 2**52], estimator="jackknife") == pytest.approx(
+        np.log(2.0), abs=1e-15
+    )
 
 
 # --- rng and huge labels (issue 10, item 10) ---------------------------------------------------
@@ -357,8 +359,11 @@ def test_valid_rng_values_are_accepted(rng):
 
 @pytest.mark.parametrize(
     "labels",
-    [np.array([2**63, 0, 1], dtype=np.uint64), np.array([2**64 - 1, 0, 1], dtype=np.uint64),
-     np.array([1e19, 0.0, 1.0])],
+    [
+        np.array([2**63, 0, 1], dtype=np.uint64),
+        np.array([2**64 - 1, 0, 1], dtype=np.uint64),
+        np.array([1e19, 0.0, 1.0]),
+    ],
 )
 def test_labels_beyond_int64_are_reported_as_too_large_not_negative(labels):
     with pytest.raises(ValueError, match=r"'x' contains the label .*above the largest supported"):
