@@ -375,3 +375,18 @@ def test_labels_beyond_int64_are_reported_as_too_large_not_negative(labels):
 def test_uint64_labels_below_2_63_work():
     x = np.array([2**63 - 1, 0, 2**63 - 1, 0], dtype=np.uint64)
     assert ic.mutual_information(x, [0, 1, 0, 1]) == pytest.approx(np.log(2.0))
+
+
+def test_bad_rng_is_named_in_the_learning_api():
+    from infocontrol.learning import QLambda, TileCoding
+
+    match = r"The 'rng' parameter of {} must be None, an int in the range \[0, inf\)"
+    with pytest.raises(ValueError, match=match.format("TileCoding")):
+        TileCoding([0.0], [1.0], n_tilings=2, tiles_per_dim=2, offsets="random", rng=-1)
+    rep = TileCoding([0.0], [1.0], n_tilings=2, tiles_per_dim=2)
+    with pytest.raises(TypeError, match=match.format("QLambda")):
+        QLambda(rep, n_actions=2, lam=0.9, gamma=0.9, epsilon=0.1, step_size=0.1, rng="abc")
+    with pytest.raises(TypeError, match=match.format("QLambda.act")):
+        QLambda(rep, n_actions=2, lam=0.9, gamma=0.9, epsilon=0.1, step_size=0.1, rng=0).act(
+            [0.5], rng="abc"
+        )

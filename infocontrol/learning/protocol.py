@@ -184,7 +184,7 @@ def run_learning(
         eval_max_episode_steps = check_int(
             eval_max_episode_steps, "eval_max_episode_steps", low=1, owner=owner
         )
-    seed_seq = as_seed_sequence(rng)
+    seed_seq = as_seed_sequence(rng, "run_learning")
     learn_seq, eval_seq = seed_seq.spawn(2)
     eval_seqs = eval_seq.spawn(n_checkpoints + 1)
 

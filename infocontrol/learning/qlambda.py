@@ -7,6 +7,7 @@ import numbers
 import numpy as np
 
 from infocontrol._kernels import qlambda as _kq
+from infocontrol._random import as_generator
 from infocontrol._validation import check_float, check_int, check_option
 from infocontrol.learning.representations import _Representation
 
@@ -163,7 +164,7 @@ class QLambda:
                 f"'boyan' or 'dabney'. Got {step_size!r} instead."
             )
         self.boyan_n0 = check_float(boyan_n0, "boyan_n0", low=0.0, owner=owner)
-        self._rng = np.random.default_rng(rng)
+        self._rng = as_generator(rng, owner)
 
         rep = representation
         size = self.n_actions * rep.n_features
@@ -334,7 +335,7 @@ class QLambda:
         int
         """
         obs = self._as_obs(observation)
-        gen = self._rng if rng is None else np.random.default_rng(rng)
+        gen = self._rng if rng is None else as_generator(rng, "QLambda.act")
         return self._act(obs, gen.random(_UNIFORMS_PER_STEP), greedy)
 
     def q_values(self, observation) -> np.ndarray:

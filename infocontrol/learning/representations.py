@@ -18,6 +18,7 @@ import numbers
 import numpy as np
 
 from infocontrol._kernels import features as _features
+from infocontrol._random import as_generator
 from infocontrol._validation import check_float, check_int, check_option
 
 __all__ = ["RBF", "FixedSparse", "TileCoding"]
@@ -230,7 +231,7 @@ class RBF(_Representation):
                 "use FixedSparse for purely categorical observations."
             )
         r_min, r_max = self._check_resolution(resolution, owner)
-        rng = np.random.default_rng(rng)
+        rng = as_generator(rng, owner)
         lo = self.low[self.cont_cols]
         hi = self.high[self.cont_cols]
         width = hi - lo
@@ -503,7 +504,7 @@ class TileCoding(_Representation):
             i = np.arange(n)[None, :]
             off = ((t * (2 * i + 1)) % self.n_tilings) / self.n_tilings
         else:
-            off = np.random.default_rng(rng).uniform(0.0, 1.0, size=(self.n_tilings, n))
+            off = as_generator(rng, owner).uniform(0.0, 1.0, size=(self.n_tilings, n))
         self.offsets_ = np.ascontiguousarray(off, dtype=np.float64)
         side = self.tiles_per_dim + 1
         per_tiling = int(np.prod(side.astype(object)))  # exact: may exceed int64 in many dims
