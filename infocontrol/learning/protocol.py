@@ -12,8 +12,11 @@ from tqdm.auto import tqdm
 from infocontrol._random import as_seed_sequence
 from infocontrol._validation import check_int
 from infocontrol.learning.qlambda import QLambda
+from infocontrol.sampling import lean_step_into
 
 __all__ = ["run_learning"]
+
+_TIE_BLOCK = 1024  # evaluation steps per block of tie-break numbers
 
 
 def _make_envs(env):
@@ -57,27 +60,59 @@ def _check_spaces(env, agent):
         )
 
 
+class _Stepper:
+    """One environment step for the protocol's loops: the environment's lean ``step_into``
+    (observation written into one preallocated float64 array, no info dict) when it offers
+    one, Gymnasium's ``step`` otherwise; both give the same transitions.
+
+    ``step(action) -> (obs, reward, terminated, truncated, info)``; on the lean path ``obs``
+    is the same array every time (overwritten by the next step) and ``info`` is None.
+    """
+
+    def __init__(self, env, n_obs):
+        self.env = env
+        self.step_into = lean_step_into(env, n_obs)
+        self.obs = np.empty(n_obs)
+        self.step = self._step if self.step_into is None else self._lean_step
+
+    def _lean_step(self, action):
+        reward, terminated, truncated = self.step_into(action, self.obs)
+        return self.obs, float(reward), terminated, truncated, None
+
+    def _step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return np.ascontiguousarray(obs, dtype=np.float64), float(reward), terminated, truncated, info
+
+
 def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
     """Greedy (epsilon 0) episodes without learning; tie-breaks from ``seed_seq`` only."""
+    stepper = _Stepper(env, agent.representation.n_dims)
     env_seq, tie_seq = seed_seq.spawn(2)  # independent streams for the env and the tie-breaks
     rng = np.random.default_rng(tie_seq)
+    # Three tie-break numbers per step, drawn in blocks: the same stream as one draw per step.
+    ties, t = rng.random(3 * _TIE_BLOCK), 0
+    act, step = agent._act, stepper.step
     returns = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
     success = np.zeros(n_episodes, dtype=np.int64)
     seed = int(env_seq.generate_state(1)[0])
     for k in range(n_episodes):
         obs, info = env.reset(seed=seed if k == 0 else None)
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
         total, steps, terminated = 0.0, 0, False
         while True:
-            a = agent._act(np.ascontiguousarray(obs, dtype=np.float64), rng.random(3), True)
-            obs, r, terminated, truncated, info = env.step(a)
-            total += float(r)
+            if t == 3 * _TIE_BLOCK:
+                ties, t = rng.random(3 * _TIE_BLOCK), 0
+            a = act(obs, ties[t : t + 3], True)
+            t += 3
+            obs, r, terminated, truncated, info = step(a)
+            total += r
             steps += 1
             if terminated or truncated or (max_steps is not None and steps >= max_steps):
                 break
         returns[k] = total
         lengths[k] = steps
-        success[k] = int(bool(info.get("is_success", terminated)))
+        success[k] = int(bool(terminated if info is None else info.get("is_success", terminated)))
     return returns.mean(), returns.std(), success.mean(), lengths.mean()
 
 
@@ -153,6 +188,13 @@ def run_learning(
     steps plus ``(n_checkpoints + 1) * eval_episodes`` evaluation episodes; the environment's
     ``step`` usually dominates (the learner's own cost is a few microseconds per step).
 
+    Lean path: an unwrapped environment that offers ``step_into(action, out) -> (reward,
+    terminated, truncated)`` (``step`` without the info dict, writing the observation into a
+    preallocated float64 array, as ``domains.mediated.MediatedInteractionEnv`` does) is stepped
+    through it, in learning and in evaluation; any other environment through ``step``. Both
+    give the same transitions. On the lean path ``info["is_success"]`` is not consulted (such an
+    environment reports success by terminating).
+
     References
     ----------
     RLPy ``Experiment`` (``checks_per_policy``, ``num_policy_checks``); Fleer & Ritter (2017),
@@ -206,34 +248,40 @@ def run_learning(
 
     as_obs = np.ascontiguousarray
     f64 = np.float64
+    stepper = _Stepper(learn_env, agent.representation.n_dims)
+    env_step, step_into, buf = stepper.step, stepper.step_into, stepper.obs
+    agent_step = agent._step
+    # Stretches of at most 1000 steps between the evaluations and progress updates, so that
+    # the inner loop checks neither.
+    checks = {s: k for k, s in enumerate(check_steps)}
+    bounds = sorted(set(check_steps) | set(range(0, total_steps, 1000)))
     with tqdm(total=total_steps, disable=not progress, desc="learning", unit="step",
               mininterval=0.5) as bar:  # fmt: skip
         obs, _ = learn_env.reset(seed=int(learn_seq.generate_state(1)[0]))
         action = agent._begin(as_obs(obs, dtype=f64))
         total, length = 0.0, 0
-        next_check = 1
         evaluate(0)
-        for step in range(1, total_steps + 1):
-            obs, reward, terminated, truncated, _ = learn_env.step(action)
-            reward = float(reward)
-            action = agent._step(as_obs(obs, dtype=f64), reward, terminated, truncated)
-            total += reward
-            length += 1
-            if terminated or truncated:
-                ep_return.append(total)
-                ep_length.append(length)
-                ep_end.append(step)
-                ep_term.append(int(bool(terminated)))
-                total, length = 0.0, 0
-                obs, _ = learn_env.reset()
-                action = agent._begin(as_obs(obs, dtype=f64))
-            if step == check_steps[next_check]:
-                bar.update(step - bar.n)
-                evaluate(next_check)
-                next_check += 1
-            elif step % 1000 == 0:
-                bar.update(step - bar.n)
-        bar.update(total_steps - bar.n)
+        for start, stop in zip(bounds, bounds[1:], strict=False):
+            for step in range(start + 1, stop + 1):
+                if step_into is not None:  # the lean path, inlined: it runs every step
+                    reward, terminated, truncated = step_into(action, buf)
+                    obs = buf
+                else:
+                    obs, reward, terminated, truncated, _ = env_step(action)
+                action = agent_step(obs, reward, terminated, truncated)
+                total += reward
+                length += 1
+                if terminated or truncated:
+                    ep_return.append(total)
+                    ep_length.append(length)
+                    ep_end.append(step)
+                    ep_term.append(int(bool(terminated)))
+                    total, length = 0.0, 0
+                    obs, _ = learn_env.reset()
+                    action = agent._begin(as_obs(obs, dtype=f64))
+            bar.update(stop - bar.n)
+            if stop in checks:
+                evaluate(checks[stop])
 
     config = {
         "agent": agent.get_config(),
