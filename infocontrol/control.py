@@ -389,7 +389,10 @@ def control_information(
     estimator : str, default="plugin"
         Entropy estimator for H_s(S') and each H_s(S' | a), one of
         ``infocontrol.ENTROPY_ESTIMATORS`` (see :func:`infocontrol.entropy`). For ``nsb`` and
-        ``shrinkage`` the alphabet of S' in state s is the set of next states seen from s.
+        ``shrinkage`` the alphabet of S' in state s is the set of next states seen from s. The
+        plug-in default is the literal definition (eqs. 1-4, and ``mutual_info_score`` per
+        state); ``measure_control`` defaults to ``grassberger``, less biased at ~20-50 samples
+        per state (see Notes).
     correction : {None, "shuffle", "panzeri_treves", "extrapolation"}, default=None
         Bias correction of each M_s, as in :func:`infocontrol.mutual_information`, applied
         state by state (``shuffle`` permutes the actions within each state; ``extrapolation``
