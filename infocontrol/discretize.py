@@ -1,18 +1,23 @@
 """Turn continuous states into integer cell labels: Voronoi cells (k-means) and a uniform grid.
 
 The estimators take integer labels and know nothing of cells; this module knows nothing of
-entropy. Both discretizers are scikit-learn transformers (``get_params``, ``clone``, pipelines).
+entropy. Both discretizers follow scikit-learn's ``KBinsDiscretizer(encode="ordinal")`` and
+``KMeans``: ``transform`` gives an (n_samples, 1) int64 column (pipelines, ``set_output``,
+``get_feature_names_out``), ``predict`` / ``fit_predict`` the same labels 1-D, and
+``sklearn.utils.estimator_checks.check_estimator`` passes whole (tests/test_discretize.py).
 """
 
 from __future__ import annotations
 
 import numbers
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 from scipy.spatial import cKDTree
-from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.base import BaseEstimator, ClassNamePrefixFeaturesOutMixin, TransformerMixin
+from sklearn.utils.validation import validate_data
 
 from infocontrol._kernels import voronoi as _kern
 from infocontrol._random import as_generator
@@ -92,11 +97,98 @@ def _resolve_n_jobs(n_jobs) -> int:
     return int(n_jobs)
 
 
-def _check_columns(X: np.ndarray, n_features: int, owner: str) -> None:
-    if X.shape[1] != n_features:
-        raise ValueError(
-            f"'X' has {X.shape[1]} columns, but {owner} was fitted on {n_features} columns."
-        )
+def _check_X(estimator, X, *, reset: bool) -> np.ndarray:
+    """``X`` as C-contiguous float64 of shape (n_samples, n_features), with scikit-learn's own
+    checks and messages: 1-D, empty, complex, sparse or non-finite input, and (``reset=False``)
+    a number of features other than ``n_features_in_``."""
+    X = validate_data(
+        estimator, X, reset=reset, dtype=np.float64, accept_sparse=False, ensure_all_finite=True
+    )
+    return np.ascontiguousarray(X)
+
+
+# Data whose largest magnitude lies outside [2**-400, 2**400] is fitted scaled by a power of two
+# (exact: the same labels, and centres that are the same numbers times 2**k): squared distances
+# of raw values near 1e154 overflow and those of values near 1e-170 underflow. Inside the
+# range nothing is scaled, so ordinary results are unchanged bit for bit.
+_SAFE_EXPONENT = 400
+# A row farther than this many times the centres' reach from their mean is labelled by the
+# exact identity |x - c|^2 - |x - m|^2 = |c - m|^2 - 2 (x - m).(c - m), divided by |x - m|:
+# its direct squared distances would all round to the same number.
+_FAR = 2.0**20
+_FAR_BLOCK = 1 << 20  # entries of one block of far rows x centres
+
+
+def _scale_exponent(X: np.ndarray) -> int:
+    """0 for data inside the safe range, else k such that max |X| * 2**-k lies in [0.5, 1)."""
+    top = float(np.abs(X).max()) if X.size else 0.0
+    if top == 0.0 or 2.0**-_SAFE_EXPONENT <= top <= 2.0**_SAFE_EXPONENT:
+        return 0
+    return int(np.frexp(top)[1])
+
+
+def _nearest_centres(tree: cKDTree, X_scaled: np.ndarray, X: np.ndarray, exponent: int):
+    """Index of the nearest centre of ``tree`` (built on centres * 2**-exponent) for each row of
+    ``X`` (given also as ``X_scaled`` = X * 2**-exponent, possibly inf where that overflows)."""
+    centres = tree.data
+    mid = centres.mean(axis=0)
+    reach = float(np.sqrt(((centres - mid) ** 2).sum(axis=1)).max())
+    with np.errstate(over="ignore", invalid="ignore"):
+        far = ~(np.abs(X_scaled - mid).max(axis=1) <= _FAR * max(reach, np.finfo(float).tiny))
+    if not far.any():
+        return np.ascontiguousarray(tree.query(X_scaled, workers=-1)[1], dtype=np.int64)
+    labels = np.empty(X.shape[0], dtype=np.int64)
+    near = ~far
+    if near.any():
+        labels[near] = tree.query(X_scaled[near], workers=-1)[1]
+    # Far rows: direction u and distance of x - m without overflow (halved, then normalised).
+    half = X[far] / 2 - np.ldexp(mid, exponent) / 2
+    big = np.abs(half).max(axis=1, keepdims=True)
+    w = half / big
+    norm = np.sqrt((w * w).sum(axis=1, keepdims=True))
+    u = w / norm
+    with np.errstate(over="ignore"):
+        distance = np.ldexp(2.0 * big[:, 0] * norm[:, 0], -exponent)  # |x - m|, scaled units
+    offsets = centres - mid
+    spread = (offsets * offsets).sum(axis=1)
+    step = max(1, _FAR_BLOCK // centres.shape[0])
+    out = np.empty(u.shape[0], dtype=np.int64)
+    for i in range(0, u.shape[0], step):
+        score = spread[None, :] / distance[i : i + step, None] - 2.0 * (u[i : i + step] @ offsets.T)
+        out[i : i + step] = np.argmin(score, axis=1)
+    labels[far] = out
+    return labels
+
+
+class _CellLabels(ClassNamePrefixFeaturesOutMixin, TransformerMixin):
+    """The scikit-learn face of a discretizer, as ``KBinsDiscretizer(encode="ordinal")`` and
+    ``KMeans``: ``transform`` gives a 2-D (n_samples, 1) ordinal column (so a Pipeline can go on
+    after it, and ``set_output`` works), ``predict`` the same labels 1-D."""
+
+    @property
+    def _n_features_out(self):
+        return 1
+
+    def _not_fitted(self, attribute: str) -> None:
+        if not hasattr(self, attribute):
+            name = type(self).__name__
+            raise NotFittedError(
+                f"This {name} instance is not fitted yet. Call 'fit' before using this estimator."
+            )
+
+    def transform(self, X):
+        """Cell label of every row of ``X`` as an int64 column of shape (n_samples, 1)."""
+        return self.predict(X)[:, None]
+
+    def fit_predict(self, X, y=None):
+        """Fit to ``X`` and return the cell labels of its rows, shape (n_samples,)."""
+        return self.fit(X).predict(X)
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        # The output is int64 cell labels whatever the input's float dtype: none is preserved.
+        tags.transformer_tags.preserves_dtype = []
+        return tags
 
 
 def _categorical_mask(categorical, n_features: int) -> np.ndarray:
@@ -180,6 +272,12 @@ def _kmeans_plusplus(X: np.ndarray, n_cells: int, gen: np.random.Generator) -> n
     )
     if chosen[-1] < 0:
         n_distinct = np.unique(X, axis=0).shape[0]
+        if n_distinct >= n_cells:
+            raise ValueError(
+                f"'X' has {n_distinct} distinct points, but fewer than n_cells={n_cells} of them "
+                "are apart in float64 squared distances: some coordinates differ by less than "
+                "~1e-154 of the largest one, and their squares vanish. Rescale those features."
+            )
         raise ValueError(
             f"The 'n_cells' parameter of {_OWNER} must not exceed the number of distinct points "
             f"({n_distinct}). Got {n_cells} instead."
@@ -354,7 +452,7 @@ def _lloyd(
     return centers, labels, path[-1], n_iter, np.asarray(path)
 
 
-class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
+class VoronoiDiscretizer(_CellLabels, BaseEstimator):
     """Tessellate a continuous state space into Voronoi cells by k-means (Lloyd's algorithm).
 
     Parameters
@@ -400,8 +498,11 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     Raises
     ------
     ValueError
-        NaN/inf in ``X``, ``n_cells`` larger than the number of distinct points (per categorical
-        group: larger than their total), a wrong number of columns in ``transform``.
+        NaN/inf, complex, 1-D or empty ``X`` and a number of columns other than in ``fit``
+        (scikit-learn's messages); ``n_cells`` larger than the number of distinct points (per
+        categorical group: larger than their total).
+    TypeError
+        Sparse ``X`` (not supported; scikit-learn's message).
     NotFittedError
         ``transform`` before ``fit``.
 
@@ -423,6 +524,13 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     scikit-learn's. Distances are Euclidean in the units of ``X``: standardise features with
     different units first. Labels are int64 in [0, n_cells).
 
+    Any finite ``X`` works: data whose largest magnitude is outside [2**-400, 2**400] (e.g.
+    near 1e154, where squared distances overflow, or 1e-170, where they underflow) is fitted
+    scaled by a power of two, which is exact (the same labels, the centres times 2**k);
+    ``predict`` labels a row far from every centre (beyond 2**20 times their spread) by the
+    exact identity |x - c|^2 - |x - m|^2 = |c - m|^2 - 2 (x - m).(c - m). ``inertia_`` is inf
+    (with a RuntimeWarning) only when it exceeds float64's range in the units of ``X``.
+
     References
     ----------
     .. [1] S. Lloyd, "Least squares quantization in PCM", IEEE Trans. Inf. Theory 28 (1982).
@@ -435,9 +543,11 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
     >>> import infocontrol as ic
     >>> X = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 5.0], [5.1, 5.0]])
     >>> disc = ic.VoronoiDiscretizer(n_cells=2, rng=0).fit(X)
-    >>> labels = disc.transform(X)
+    >>> labels = disc.predict(X)          # 1-D; disc.transform(X) is the (4, 1) column
     >>> bool(labels[0] == labels[1] != labels[2] == labels[3])
     True
+    >>> disc.transform(X).shape, disc.get_feature_names_out().tolist()
+    ((4, 1), ['voronoidiscretizer0'])
     >>> round(disc.inertia_, 3)
     0.01
     """
@@ -461,7 +571,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         self.n_jobs = n_jobs
         self.rng = rng
 
-    def _seed(self, X, n_cells, gen):
+    def _seed(self, X, n_cells, gen, exponent=0):
         if isinstance(self.init, str):
             if self.init == "k-means++":
                 return _kmeans_plusplus(X, n_cells, gen)
@@ -472,7 +582,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
                 f"The 'init' parameter of {_OWNER} must be 'k-means++', 'random' or an array of "
                 f"shape (n_cells, n_features). Got {self.init!r} instead."
             )
-        centers = check_finite_2d(self.init, "init")
+        centers = np.ldexp(check_finite_2d(self.init, "init"), -exponent)
         if centers.shape != (n_cells, X.shape[1]):
             raise ValueError(
                 f"The 'init' parameter of {_OWNER} must have shape (n_cells, n_features) = "
@@ -482,7 +592,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
 
     def fit(self, X, y=None):
         """Fit the cells to ``X`` of shape (n_samples, n_features); ``y`` is ignored."""
-        X = check_finite_2d(X, "X")
+        X = _check_X(self, X, reset=True)
         n_cells = check_int(self.n_cells, "n_cells", low=1, owner=_OWNER)
         max_iter = check_int(self.max_iter, "max_iter", low=1, owner=_OWNER)
         tol = check_float(self.tol, "tol", low=0.0, owner=_OWNER)
@@ -490,7 +600,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         if n_cells > X.shape[0]:
             raise ValueError(
                 f"The 'n_cells' parameter of {_OWNER} must not exceed the number of samples "
-                f"({X.shape[0]}). Got {n_cells} instead."
+                f"(n_samples = {X.shape[0]}). Got {n_cells} instead."
             )
         mask = _categorical_mask(self.categorical, X.shape[1])
         if mask.any() and not isinstance(self.init, str):
@@ -498,12 +608,15 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
                 f"The 'init' parameter of {_OWNER} must be 'k-means++' or 'random' when "
                 "'categorical' columns are given."
             )
-        gen = as_generator(self.rng)
+        gen = as_generator(self.rng, _OWNER)
+        exponent = _scale_exponent(X)
+        if exponent:
+            X = np.ldexp(X, -exponent)
         tol_abs = tol * float(np.mean(np.var(X, axis=0)))
-        self.n_features_in_ = X.shape[1]
         self._categorical_mask = mask
+        self._exponent = exponent
         if not mask.any():
-            centers, assignment = self._seed(X, n_cells, gen)
+            centers, assignment = self._seed(X, n_cells, gen, exponent)
             with _RowChunks(n_threads) as chunks:
                 centers, labels, inertia, n_iter, path = _lloyd(
                     X, centers, max_iter, tol_abs, assignment, chunks
@@ -516,9 +629,22 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
             self._group_keys = np.zeros((1, 0))
             self._group_offsets = np.array([0, n_cells], dtype=np.int64)
             self._trees = [cKDTree(centers)]
-            return self
-        with _RowChunks(n_threads) as chunks:
-            return self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen, chunks)
+        else:
+            with _RowChunks(n_threads) as chunks:
+                self._fit_categorical(X, n_cells, max_iter, tol_abs, mask, gen, chunks)
+        if exponent:  # back to the units of X (exact); the trees stay in the scaled units
+            self.cluster_centers_ = np.ldexp(self.cluster_centers_, exponent)
+            with np.errstate(over="ignore"):
+                self.inertia_ = float(np.ldexp(self.inertia_, 2 * exponent))
+                self.inertia_path_ = np.ldexp(self.inertia_path_, 2 * exponent)
+            if not np.isfinite(self.inertia_):
+                warnings.warn(
+                    f"The inertia of {_OWNER} exceeds the float64 range (1.8e308) in the units of "
+                    "X and is reported as inf; the cells and labels are exact.",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+        return self
 
     def _fit_categorical(self, X, n_cells, max_iter, tol_abs, mask, gen, chunks):
         cont = ~mask
@@ -554,7 +680,7 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
                 c = np.zeros((1, 0))
                 lab, inert, n_it, p = np.zeros(r.size, dtype=np.int64), 0.0, 0, np.zeros(1)
             else:
-                seed, assignment = self._seed(part, int(alloc[g]), gen)
+                seed, assignment = self._seed(part, int(alloc[g]), gen, self._exponent)
                 c, lab, inert, n_it, p = _lloyd(part, seed, max_iter, tol_abs, assignment, chunks)
             sl = slice(offsets[g], offsets[g + 1])
             block = centers[sl]
@@ -577,26 +703,31 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
         self._trees = trees
         return self
 
-    def transform(self, X):
-        """Cell label (int64 in [0, n_cells)) of every row of ``X``: its nearest centre."""
-        if not hasattr(self, "cluster_centers_"):
-            raise NotFittedError(
-                f"This {_OWNER} instance is not fitted yet. Call 'fit' before 'transform'."
-            )
-        X = check_finite_2d(X, "X")
-        _check_columns(X, self.n_features_in_, _OWNER)
+    def predict(self, X):
+        """Cell label (int64 in [0, n_cells)) of every row of ``X``, its nearest centre, as a
+        1-D array of shape (n_samples,) (``transform`` gives the same as a column)."""
+        self._not_fitted("cluster_centers_")
+        X = _check_X(self, X, reset=False)
+        exponent = getattr(self, "_exponent", 0)
+        X_scaled = X
+        if exponent:
+            with np.errstate(over="ignore"):
+                X_scaled = np.ldexp(X, -exponent)
         mask = self._categorical_mask
         if not mask.any():
-            tree = self._trees[0] if self._trees else cKDTree(self.cluster_centers_)
-            return np.ascontiguousarray(tree.query(X, workers=-1)[1], dtype=np.int64)
+            return _nearest_centres(self._trees[0], X_scaled, X, exponent)
         labels = np.full(X.shape[0], -1, dtype=np.int64)
-        cat, cont = X[:, mask], X[:, ~mask]
+        cat, cont, cont_scaled = X_scaled[:, mask], X[:, ~mask], X_scaled[:, ~mask]
         for g, key in enumerate(self._group_keys):
             rows = np.flatnonzero(np.all(cat == key, axis=1))
             if rows.size == 0:
                 continue
             tree = self._trees[g]
-            local = 0 if tree is None else tree.query(cont[rows], workers=-1)[1]
+            local = (
+                0
+                if tree is None
+                else _nearest_centres(tree, cont_scaled[rows], cont[rows], exponent)
+            )
             labels[rows] = self._group_offsets[g] + local
         unseen = np.flatnonzero(labels < 0)
         if unseen.size:
@@ -606,12 +737,16 @@ class VoronoiDiscretizer(TransformerMixin, BaseEstimator):
             )
         return labels
 
-    def fit_transform(self, X, y=None):
-        """Fit to ``X`` and return the training labels (``labels_``)."""
+    def fit_predict(self, X, y=None):
+        """Fit to ``X`` and return the training labels (``labels_``), shape (n_samples,)."""
         return self.fit(X).labels_.copy()
 
+    def fit_transform(self, X, y=None):
+        """Fit to ``X`` and return the training labels as a column of shape (n_samples, 1)."""
+        return self.fit(X).labels_[:, None].copy()
 
-class GridDiscretizer(TransformerMixin, BaseEstimator):
+
+class GridDiscretizer(_CellLabels, BaseEstimator):
     """Uniform bins per dimension: the simple baseline to the Voronoi tessellation.
 
     Parameters
@@ -634,7 +769,10 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
     Raises
     ------
     ValueError
-        NaN/inf in ``X``, bad ``n_bins`` or ``bounds``, more than 2**62 cells, wrong columns.
+        NaN/inf, complex, 1-D or empty ``X`` and a number of columns other than in ``fit``
+        (scikit-learn's messages); bad ``n_bins`` or ``bounds``, more than 2**62 cells.
+    TypeError
+        Sparse ``X`` (not supported; scikit-learn's message).
     NotFittedError
         ``transform`` before ``fit``.
 
@@ -649,8 +787,10 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
     >>> import numpy as np
     >>> import infocontrol as ic
     >>> grid = ic.GridDiscretizer(n_bins=2, bounds=[[0, 1], [0, 1]])
-    >>> grid.fit_transform(np.array([[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])).tolist()
+    >>> grid.fit_predict(np.array([[0.1, 0.1], [0.1, 0.9], [0.9, 0.1], [0.9, 0.9]])).tolist()
     [0, 1, 2, 3]
+    >>> grid.predict([[1e18, -5.0]]).tolist()   # outside the bounds: the edge bins
+    [2]
     """
 
     def __init__(self, n_bins=10, *, bounds=None):
@@ -659,7 +799,7 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
 
     def fit(self, X, y=None):
         """Fix the bin edges from ``bounds`` or from the range of ``X``; ``y`` is ignored."""
-        X = check_finite_2d(X, "X")
+        X = _check_X(self, X, reset=True)
         n_features = X.shape[1]
         if isinstance(self.n_bins, numbers.Integral) and not isinstance(self.n_bins, bool):
             bins = np.full(n_features, check_int(self.n_bins, "n_bins", low=1, owner="Grid"))
@@ -696,20 +836,24 @@ class GridDiscretizer(TransformerMixin, BaseEstimator):
         self.bin_edges_ = edges
         self.n_bins_ = bins.astype(np.int64)
         self.n_cells_ = int(np.prod(self.n_bins_))
-        self.n_features_in_ = n_features
         return self
 
-    def transform(self, X):
-        """Row-major grid-cell index (int64) of every row of ``X``."""
-        if not hasattr(self, "bin_edges_"):
-            raise NotFittedError(
-                "This GridDiscretizer instance is not fitted yet. Call 'fit' before 'transform'."
-            )
-        X = check_finite_2d(X, "X")
-        _check_columns(X, self.n_features_in_, "GridDiscretizer")
+    def predict(self, X):
+        """Row-major grid-cell index (int64) of every row of ``X``, shape (n_samples,)
+        (``transform`` gives the same as a column)."""
+        self._not_fitted("bin_edges_")
+        X = _check_X(self, X, reset=False)
         lo, hi = self.bin_edges_[:, 0], self.bin_edges_[:, 1]
-        width = np.where(hi > lo, hi - lo, 1.0)
-        idx = np.floor((X - lo) / width * self.n_bins_).astype(np.int64)
-        np.clip(idx, 0, self.n_bins_ - 1, out=idx)
+        with np.errstate(over="ignore", invalid="ignore"):
+            width = np.where(hi > lo, hi - lo, 1.0)
+            position = (X - lo) / width * self.n_bins_
+        if not np.all(np.isfinite(width)) or not np.all(np.isfinite(position)):
+            # Edges or values near the float64 limit: the same ratio on halved values, which
+            # cannot overflow (|x/2 - lo/2| <= max|float|); infinities land in the edge bins.
+            with np.errstate(over="ignore"):
+                half = np.where(hi > lo, hi / 2 - lo / 2, 1.0)
+                position = (X / 2 - lo / 2) / half * self.n_bins_
+        # Clipped as floats, then cast: a cast of 1e19 to int64 would wrap to a negative index.
+        idx = np.clip(np.floor(position), 0, self.n_bins_ - 1).astype(np.int64)
         strides = np.concatenate([np.cumprod(self.n_bins_[::-1])[::-1][1:], [1]])
         return np.ascontiguousarray(idx @ strides, dtype=np.int64)
