@@ -86,10 +86,13 @@ def test_config_validation():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("world", ["v1", "v2"])
 @pytest.mark.parametrize("scenario", SCENARIOS)
-def test_random_walk_keeps_the_physics_right(scenario):
-    """10^5 random actions: at rest after each, inside the walls, no overlap, no NaN."""
-    env = MediatedInteractionEnv(frame="fixpoint_fixpoint", scenario=scenario)
+def test_random_walk_keeps_the_physics_right(scenario, world):
+    """10^5 random actions: at rest after each, inside the walls, no overlap, no NaN (in v2
+    also after its turns, of which there are thousands)."""
+    env = MediatedInteractionEnv(frame="fixpoint_fixpoint", scenario=scenario, world=world)
+    turns = 0
     env.reset(seed=2024)
     physics = env.physics
     limit = physics.config.wall_half_size
@@ -99,6 +102,7 @@ def test_random_walk_keeps_the_physics_right(scenario):
         obs, _, terminated, truncated, info = env.step(a)
         if info["executed_action"] != 0 and info["pick"] != "center":
             worst_speed = max(worst_speed, physics.max_point_speed())
+            turns += env.action_kind(info["executed_action"]) == "hook_turn"
         if i % 7 == 0:  # the shape queries cost more than a step
             worst_overlap = max(worst_overlap, physics.overlap())
             worst_hook = max(worst_hook, physics.hook_extent())
@@ -106,27 +110,35 @@ def test_random_walk_keeps_the_physics_right(scenario):
         assert np.isfinite(obs).all()
         if terminated or truncated:
             env.reset()
+    assert (turns > 1000) if world == "v2" else (turns == 0)
     assert worst_speed < 1e-2
     assert worst_disc <= limit - physics.config.disc_radius + 0.01
     assert worst_hook <= limit + 0.01
     assert worst_overlap < 0.05
 
 
-def test_no_substep_overlap_deep_enough_to_pass_through():
-    """Within actions too: the disc never sinks into the hook anywhere near crossing its arm."""
-    env = MediatedInteractionEnv(frame="world", scenario="single", fast_physics=False)
+@pytest.mark.parametrize("world", ["v1", "v2"])
+def test_no_engine_step_overlaps_deep_enough_to_pass_through(world):
+    """Within actions too (pushes, and the turns of v2): after every engine step the disc is
+    nowhere near crossing the hook's arm."""
+    env = MediatedInteractionEnv(frame="world", scenario="single", world=world,
+                                 fast_physics=False)  # fmt: skip
     physics = env.physics
-    cfg = physics.config
     deepest = [0.0]
+    place = physics.place
 
-    def watched(body, point, fx, fy):
-        for i in range(cfg.n_push + cfg.n_settle):
-            if i < cfg.n_push:
-                body.apply_force_at_world_point((fx, fy), body.local_to_world(point))
-            physics.space.step(cfg.dt)
+    def place_and_watch(*args):
+        place(*args)
+        space = physics.space
+        step = space.step
+
+        def watched_step(dt):
+            step(dt)
             deepest[0] = max(deepest[0], physics.overlap())
 
-    physics._run = watched
+        space.step = watched_step
+
+    physics.place = place_and_watch
     env.reset(seed=8)
     for a in np.random.default_rng(8).integers(0, 17, size=4000).tolist():
         _, _, terminated, truncated, _ = env.step(a)
