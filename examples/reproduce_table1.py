@@ -44,7 +44,7 @@ if str(ROOT) not in sys.path:  # run from a source checkout without installing
     sys.path.insert(0, str(ROOT))
 
 import infocontrol as ic  # noqa: E402
-from domains.mediated import FRAMES, SCENARIOS, MediatedInteractionEnv  # noqa: E402
+from domains.mediated import FRAMES, SCENARIOS, WORLDS, MediatedInteractionEnv  # noqa: E402
 from infocontrol._validation import check_float, check_int  # noqa: E402
 from infocontrol.learning import RBF, FixedSparse, QLambda, run_learning  # noqa: E402
 from infocontrol.ranking import ranks_within_error  # noqa: E402
@@ -82,6 +82,9 @@ class Config:
     """Directory of the finished units, the assembled netCDF files, table1.md and figures."""
     frames: tuple[str, ...] = tuple(FRAMES)
     """Action sets compared (names of domains.mediated.FRAMES, the paper's 2a-2f)."""
+    world: str = "v1"
+    """World preset of domains.mediated.WORLDS: 'v1' (the committed Table 1 results; its units
+    carry no 'world' key, so they keep their keys) or 'v2' (calibrated: paper/CALIBRATION.md)."""
     scenarios: tuple[str, ...] = SCENARIOS
     """Learning scenarios summed into R_global."""
     representations: tuple[str, ...] = ("rbf", "fsr")
@@ -234,6 +237,10 @@ def make_config(scale: str = "quick", **overrides) -> Config:
         raise ValueError(
             f"The 'mi_scenario' option must be one of {SCENARIOS}. Got {cfg.mi_scenario!r} instead."
         )
+    if cfg.world not in WORLDS:
+        raise ValueError(
+            f"The 'world' option must be one of {tuple(WORLDS)}. Got {cfg.world!r} instead."
+        )
     if cfg.tessellation not in ("per_run", "shared"):
         raise ValueError(
             "The 'tessellation' option must be 'per_run' or 'shared'. "
@@ -265,6 +272,8 @@ def science(cfg: Config) -> dict:
     d = dataclasses.asdict(cfg)
     for k in Config.EXECUTION_FIELDS:
         d.pop(k)
+    if d["world"] == "v1":  # the results made before worlds were named are v1 results
+        d.pop("world")
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
@@ -513,8 +522,9 @@ def build_units(cfg: Config) -> list[dict]:
     unit is reused after a restart only if nothing it depends on changed). MI units first."""
     sci = science(cfg)
     version = {"results_version": RESULTS_VERSION}
-    mi_base = {**version, **{k: sci[k] for k in MI_KEYS}}
-    learn_base = {**version, **{k: sci[k] for k in LEARN_KEYS}}
+    world = {"world": sci["world"]} if "world" in sci else {}
+    mi_base = {**version, **world, **{k: sci[k] for k in MI_KEYS}}
+    learn_base = {**version, **world, **{k: sci[k] for k in LEARN_KEYS}}
     units = []
     for run in range(cfg.mi_runs):
         if cfg.tessellation == "shared":
@@ -780,20 +790,28 @@ def _tied_label(tied_ranks, i) -> str:
     return f"{low:.0f}-{low + len(same) - 1:.0f} (tie)"
 
 
+def _direction(rho: float) -> str:
+    """How a rank correlation reads in words; whether it is more than chance is said apart."""
+    if not np.isfinite(rho) or rho == 0:
+        return "is uncorrelated with"
+    strength = "strongly" if abs(rho) >= 0.7 else "weakly" if abs(rho) < 0.3 else "moderately"
+    return f"is {strength} {'positively' if rho > 0 else 'negatively'} correlated with"
+
+
 def reading(summary: xr.Dataset, paper_spearman: float) -> str:
     """What the table says, in words generated from its numbers (never typed by hand)."""
     est = [str(e) for e in summary.estimate.values]
     rho, p = summary["spearman"].values, summary["p_value"].values
     n = summary.sizes["frame"]
     text = [
-        f"**Reading.** With the paper's estimate ({est[0]}), M "
-        + ("agrees with" if rho[0] > 0 else "runs against")
-        + f" R_global's ranking (Spearman rho = {rho[0]:.2f}, exact p = {p[0]:.2f}; "
+        f"**Reading.** With the paper's estimate ({est[0]}), M's ranking of the frames "
+        + _direction(rho[0])
+        + f" R_global's (Spearman rho = {rho[0]:.2f}, exact p = {p[0]:.2f}; "
         f"paper: {paper_spearman:.2f})"
     ]
     if len(est) > 1 and np.isfinite(rho).any():
         best = int(np.nanargmax(rho))
-        text.append(f"the estimate closest to R_global is {est[best]} (rho = {rho[best]:.2f}, "
+        text.append(f"the estimate with the highest rho is {est[best]} (rho = {rho[best]:.2f}, "
                     f"p = {p[best]:.2f})")  # fmt: skip
     n_sig = int(np.sum(p < 0.05))
     text.append(
@@ -1047,6 +1065,7 @@ def _field_docs() -> dict:
 # Options with a fixed set of values: argparse lists them in --help and rejects others.
 CHOICES = {
     "frames": tuple(FRAMES),
+    "world": tuple(WORLDS),
     "scenarios": SCENARIOS,
     "representations": REPRESENTATION_IDS,
     "mi_scenario": SCENARIOS,

@@ -45,7 +45,8 @@ def load(results: Path):
 def load_grid(results: Path):
     """The complete runs of a grid from its stored units (``results/units``), finished or not.
 
-    The grid is the preset named like the directory (``paper`` otherwise). A run index counts
+    The grid is the preset named like the directory (``paper`` otherwise; ``paper-v2`` is world
+    v2 at the paper scale). A run index counts
     once all its units are stored: every frame for MI (one unit per run with a shared
     tessellation), every frame x scenario x representation for learning. Returns
     ``(cfg, mi, learn, note)`` -- ``note`` is empty when the grid is complete -- or None while a
@@ -53,8 +54,10 @@ def load_grid(results: Path):
     """
     from infocontrol.results import UnitStore
 
-    scale = results.name if results.name in rt.PRESETS else "paper"
-    cfg = rt.make_config(scale, out=str(results))
+    # A directory is named <scale> (world v1, the first runs) or <scale>-<world>, e.g. paper-v2.
+    scale, _, world = results.name.partition("-")
+    scale = scale if scale in rt.PRESETS else "paper"
+    cfg = rt.make_config(scale, out=str(results), world=world or "v1")
     store = UnitStore(results / "units")
     units = rt.build_units(cfg)
     done = [u for u in units if store.check(u) == "ok"]  # stored and verified
@@ -180,7 +183,11 @@ def main(argv=None) -> int:
     parser.add_argument("--results", type=Path, nargs="*", default=None,
                         help="results directories (default: every paper/results/*/)")  # fmt: skip
     args = parser.parse_args(argv)
-    dirs = args.results or sorted(p for p in (PAPER / "results").iterdir() if p.is_dir())
+    dirs = args.results or sorted(
+        p
+        for p in (PAPER / "results").iterdir()
+        if (p / "units").is_dir() or (p / "mutual_information.nc").is_file()  # Table 1 runs only
+    )
     readme = PAPER / "README.md"
     blocks = []
     for results in dirs:

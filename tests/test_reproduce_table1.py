@@ -423,13 +423,25 @@ def test_table_shows_ties_within_one_sem_and_a_reading_made_from_the_numbers():
     assert f"| {rc.spearman:.3f} | {rc.kendall:.3f} | {rc.p_value:.3f} |" in table
     # M rises as R_global falls: the reading says so, with the numbers of the table.
     rho = float(summary["spearman"].sel(estimate="plugin"))
-    assert f"M runs against R_global's ranking (Spearman rho = {rho:.2f}" in table
+    assert rho == -1.0
+    assert f"is strongly negatively correlated with R_global's (Spearman rho = {rho:.2f}" in table
     assert "does not separate world and centroid_fixpoint" in table  # rt.FRAMES order
     assert "Every frame scores 0 in the mediated scenario" in table
     flipped = rt.table1_markdown(_summary(r, np.full(6, 0.1), [1.5, 1.4, 1.3, 1.2, 1.1, 1.0],
                                           zero_scenario=False))  # fmt: skip
-    assert "M agrees with R_global's ranking (Spearman rho = 1.00" in flipped
+    assert "is strongly positively correlated with R_global's (Spearman rho = 1.00" in flipped
     assert "(tie)" not in flipped and "scores 0" not in flipped
+
+
+@pytest.mark.parametrize(
+    ("rho", "words"),
+    [(0.06, "is weakly positively correlated with"), (0.0, "is uncorrelated with"),
+     (float("nan"), "is uncorrelated with"), (-0.5, "is moderately negatively correlated with"),
+     (0.71, "is strongly positively correlated with")],
+)  # fmt: skip
+def test_the_reading_says_how_strong_a_correlation_is(rho, words):
+    # A rho of 0.06 once read "M agrees with R_global's ranking".
+    assert rt._direction(rho) == words
 
 
 def _overlaps(a, b):
@@ -514,3 +526,17 @@ def test_sigterm_is_recorded_and_stops_the_workers(tmp_path):
     assert record["status"] == "terminated (SIGTERM)"
     assert record["units_stored_after"] >= 12 and record["units_computed"] >= 12
     assert b"run the same command to resume" in proc.stderr.read()
+
+
+def test_world_v2_units_are_keyed_apart_and_v1_units_keep_their_keys():
+    v1 = rt.build_units(rt.make_config("smoke"))
+    v2 = rt.build_units(rt.make_config("smoke", world="v2"))
+    assert all("world" not in u for u in v1)  # as the committed units were keyed
+    assert all(u["world"] == "v2" for u in v2) and len(v1) == len(v2)
+    from infocontrol.results import config_key
+
+    assert {config_key(u) for u in v1}.isdisjoint(config_key(u) for u in v2)
+    assert rt.make_env(v2[0], "world", "mediated").world == "v2"
+    assert rt.make_env(v1[0], "world", "mediated").world == "v1"
+    with pytest.raises(ValueError, match="world"):
+        rt.make_config("smoke", world="v3")

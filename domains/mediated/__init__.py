@@ -17,7 +17,7 @@ Examples
 
 import gymnasium
 
-from .env import N_ACTIONS, SCENARIOS, MediatedInteractionEnv, action_meaning
+from .env import N_ACTIONS, SCENARIOS, WORLDS, MediatedInteractionEnv, action_meaning
 from .frames import FRAMES, PICKS, POINTS, Frame, salient_points
 from .physics import PhysicsConfig, TablePhysics
 
@@ -31,6 +31,7 @@ __all__ = [
     "POINTS",
     "PhysicsConfig",
     "SCENARIOS",
+    "WORLDS",
     "TablePhysics",
     "action_meaning",
     "salient_points",

@@ -81,7 +81,8 @@ class _Stepper:
 
     def _step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        return np.ascontiguousarray(obs, dtype=np.float64), float(reward), terminated, truncated, info
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
+        return obs, float(reward), terminated, truncated, info
 
 
 def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
