@@ -66,7 +66,8 @@ def draw_world(ax, env, *, distances=True, labels=True, half=None):
 
 def world_figure():
     """Fig. 1: the world in the single and the mediated scenario."""
-    env = MediatedInteractionEnv(scenario="single")
+    # World v1: the figures illustrate the committed (v1) results of paper/README.md.
+    env = MediatedInteractionEnv(scenario="single", world="v1")
     # Constrained layout keeps the panel titles clear of the suptitle (tight_layout does not).
     fig, axes = plt.subplots(1, 2, figsize=(9, 4.9), layout="constrained")
     for ax, (scenario, seed, title) in zip(
@@ -82,7 +83,7 @@ def world_figure():
 
 def frames_figure():
     """Fig. 2: the directions e1, e2 of each frame at each pick, in one configuration."""
-    env = MediatedInteractionEnv(scenario="single")
+    env = MediatedInteractionEnv(scenario="single", world="v1")  # v1: every e2 is a push
     # One configuration with every pick in reach and no two frames alike.
     env.reset(options={"disc_position": (1.0, 0.75), "hook_position": (-0.55, -0.45),
                        "hook_angle": 0.35})  # fmt: skip

@@ -11,6 +11,7 @@ import numpy as np
 
 from infocontrol._kernels import control as _ck
 from infocontrol._kernels import entropy as _ek
+from infocontrol._random import as_generator, check_rng
 from infocontrol._validation import (
     check_base,
     check_counts,
@@ -81,8 +82,10 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
     ------
     ValueError
         If ``counts`` is empty, not 1-D, sums to zero or holds negative, NaN or non-integer
-        values; if ``estimator`` is unknown (the message lists the valid names); if
-        ``alphabet_size`` is smaller than the number of non-empty bins; if ``base`` <= 0 or 1.
+        values; if it sums to more than 2**53 (float64 holds whole numbers exactly only up to
+        there; a float count of 1e30 or a uint64 count of 2**63 is refused, not wrapped); if
+        ``estimator`` is unknown (the message lists the valid names); if ``alphabet_size`` is
+        smaller than the number of non-empty bins; if ``base`` <= 0 or 1.
     TypeError
         If ``counts`` is not numeric or ``alphabet_size`` is not an int.
 
@@ -94,6 +97,8 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
     - ``miller_madow``: plug-in + (K-hat - 1)/(2N). Good when every bin is seen several times.
     - ``jackknife``: N H - (N - 1)/N sum_j H_(-j) over the N leave-one-out histograms, computed
       per bin (all n_i samples of a bin leave the same histogram behind): O(K-hat), not O(N).
+      Above N = 65536 it is evaluated as H - (N - 1) mean(H_(-j) - H) with each difference in
+      closed form (log1p), which avoids the cancellation of the two terms of size N H.
     - ``grassberger`` (Grassberger 2003): ln N - (1/N) sum n_i G(n_i),
       G(n) = psi(n) + (1/2)(-1)^n [psi((n+1)/2) - psi(n/2)].
     - ``chao_shen`` (Chao & Shen 2003): coverage C = 1 - f1/N (f1 = N - 1 when all counts are 1),
@@ -107,7 +112,9 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
       1/K with the data-driven intensity lambda, then the plug-in entropy of the shrunk
       frequencies (unseen bins included).
 
-    Cost is O(K-hat) for all but ``nsb``, which is O(~550 x number of distinct count values).
+    Every estimator is exact to a few ulps (of ln N) for totals up to 2**53, tested at 2**40
+    and 2**52 against 50-digit references. Cost is O(K-hat) for all but ``nsb``, which is
+    O(~550 x number of distinct count values).
     Which estimator removes the most bias depends on N/K: see the README's table.
 
     References
@@ -322,6 +329,7 @@ def mutual_information(
     """
     code = _estimator_code(estimator)
     check_option_or_none(correction, "correction", MI_CORRECTIONS)
+    rng = check_rng(rng, "mutual_information")
     log_base = check_base(base)
     x = check_labels(x, "x")
     y = check_labels(y, "y")
@@ -343,13 +351,13 @@ def mutual_information(
     if correction == "panzeri_treves":
         value -= _Joint(x, y).panzeri_treves_bias(K)
     elif correction == "shuffle":
-        gen = np.random.default_rng(rng)
+        gen = as_generator(rng)
         null = 0.0
         for _ in range(n_shuffles):
             null += _plain_mi(x, gen.permutation(y), code, K)
         value -= null / n_shuffles
     elif correction == "extrapolation":
-        gen = np.random.default_rng(rng)
+        gen = as_generator(rng)
         fractions = []
         for n_parts in (2, 4):
             total = 0.0

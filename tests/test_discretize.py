@@ -1,5 +1,7 @@
 """VoronoiDiscretizer and GridDiscretizer against brute-force references and their promises."""
 
+import warnings
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -52,7 +54,7 @@ def test_fit_labels_are_nearest_centres_and_centres_are_cell_means(n, d, k, seed
     assert counts.min() >= 1
     for c in range(k):
         np.testing.assert_allclose(disc.cluster_centers_[c], X[labels == c].mean(axis=0))
-    np.testing.assert_array_equal(disc.transform(X), nearest if k > 0 else labels)
+    np.testing.assert_array_equal(disc.predict(X), nearest if k > 0 else labels)
 
 
 @settings(max_examples=25)
@@ -135,7 +137,7 @@ def test_recovers_well_separated_points_exactly():
     rng = np.random.default_rng(1)
     points = 10.0 * np.array([[i, j] for i in range(4) for j in range(3)], dtype=float)
     X = points[rng.integers(len(points), size=2000)] + 0.01 * rng.normal(size=(2000, 2))
-    labels = VoronoiDiscretizer(len(points), rng=0).fit_transform(X)
+    labels = VoronoiDiscretizer(len(points), rng=0).fit_predict(X)
     truth = naive_nearest(X, points)[0]
     # Same partition up to relabelling: a bijection between cells and points.
     pairs = set(zip(labels.tolist(), truth.tolist(), strict=True))
@@ -193,7 +195,7 @@ def test_categorical_values_never_share_a_cell_and_cells_are_proportional():
     pick = rng.choice(3, size=n, p=[0.6, 0.3, 0.1])
     X = np.column_stack([rng.normal(size=(n, 2)), np.eye(3)[pick]])
     disc = VoronoiDiscretizer(30, categorical=[2, 3, 4], rng=0).fit(X)
-    labels = disc.transform(X)
+    labels = disc.predict(X)
     np.testing.assert_array_equal(labels, disc.labels_)
     for c in np.unique(labels):
         assert len(np.unique(pick[labels == c])) == 1
@@ -208,7 +210,7 @@ def test_categorical_values_never_share_a_cell_and_cells_are_proportional():
     again = VoronoiDiscretizer(30, categorical=mask, rng=0).fit(X)
     np.testing.assert_array_equal(again.labels_, disc.labels_)
     with pytest.raises(ValueError, match="categorical values"):
-        disc.transform(np.array([[0.0, 0.0, 1.0, 1.0, 0.0]]))
+        disc.predict(np.array([[0.0, 0.0, 1.0, 1.0, 0.0]]))
 
 
 def test_bad_input_is_named():
@@ -217,7 +219,7 @@ def test_bad_input_is_named():
         VoronoiDiscretizer(0).fit(X)
     with pytest.raises(TypeError, match="'n_cells'"):
         VoronoiDiscretizer(2.5).fit(X)
-    with pytest.raises(ValueError, match="'X' contains NaN"):
+    with pytest.raises(ValueError, match="Input X contains NaN"):
         VoronoiDiscretizer(2).fit(np.array([[0.0, np.nan], [1.0, 1.0]]))
     with pytest.raises(ValueError, match="distinct points \\(3\\)"):
         VoronoiDiscretizer(4).fit(np.repeat(np.eye(3), 5, axis=0))
@@ -227,7 +229,9 @@ def test_bad_input_is_named():
         VoronoiDiscretizer(11).fit(X)
     with pytest.raises(NotFittedError, match="not fitted"):
         VoronoiDiscretizer(2).transform(X)
-    with pytest.raises(ValueError, match="'X' has 3 columns.*fitted on 2"):
+    with pytest.raises(
+        ValueError, match="X has 3 features, but VoronoiDiscretizer is expecting 2 features"
+    ):
         VoronoiDiscretizer(2, rng=0).fit(X).transform(np.zeros((1, 3)))
     with pytest.raises(ValueError, match="'init' parameter"):
         VoronoiDiscretizer(2, init="nonsense").fit(X)
@@ -315,7 +319,7 @@ def test_grid_matches_a_digitize_reference():
     rng = np.random.default_rng(0)
     X = rng.uniform(-1, 3, size=(400, 3))
     grid = GridDiscretizer(n_bins=[2, 3, 4]).fit(X)
-    labels = grid.transform(X)
+    labels = grid.predict(X)
     lo, hi = X.min(axis=0), X.max(axis=0)
     ref = []
     for j, b in enumerate([2, 3, 4]):
@@ -325,9 +329,10 @@ def test_grid_matches_a_digitize_reference():
     np.testing.assert_array_equal(labels, expected)
     assert grid.n_cells_ == 24 and labels.dtype == np.int64
     # Values outside the bounds go to the edge bins.
-    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).transform(
-        [[-5.0], [9.0]]
-    ).tolist() == [0, 1]
+    assert GridDiscretizer(2, bounds=[[0, 1]]).fit(X[:, :1]).predict([[-5.0], [9.0]]).tolist() == [
+        0,
+        1,
+    ]
     with pytest.raises(ValueError, match="'n_bins'"):
         GridDiscretizer(n_bins=[2, 3]).fit(X)
     with pytest.raises(ValueError, match="'bounds'"):
@@ -355,3 +360,130 @@ def test_coincident_initial_centres_still_end_in_a_valid_partition():
     assigned = ((X - disc.cluster_centers_[disc.labels_]) ** 2).sum(axis=1)
     np.testing.assert_allclose(assigned, d2, rtol=1e-9, atol=1e-12)
     assert np.bincount(disc.labels_, minlength=10).min() >= 1
+
+
+# --- scikit-learn conventions (issue 10, items 8 and 11) ---------------------------------------
+
+from sklearn.utils.estimator_checks import parametrize_with_checks  # noqa: E402
+
+_DISCRETIZERS = [VoronoiDiscretizer(n_cells=3, rng=0), GridDiscretizer(n_bins=3)]
+
+
+@parametrize_with_checks(_DISCRETIZERS)
+def test_scikit_learn_estimator_checks(estimator, check):
+    check(estimator)
+
+
+@pytest.mark.parametrize("disc", _DISCRETIZERS, ids=lambda d: type(d).__name__)
+def test_transform_is_a_column_predict_is_1d_and_a_pipeline_goes_on(disc):
+    from sklearn.base import clone
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import OneHotEncoder
+
+    X = np.random.default_rng(0).normal(size=(60, 2))
+    fitted = clone(disc).fit(X)
+    labels = fitted.predict(X)
+    assert labels.shape == (60,) and labels.dtype == np.int64
+    np.testing.assert_array_equal(fitted.transform(X), labels[:, None])
+    np.testing.assert_array_equal(clone(disc).fit_transform(X), labels[:, None])
+    np.testing.assert_array_equal(clone(disc).fit_predict(X), labels)
+    name = type(disc).__name__.lower()
+    assert fitted.get_feature_names_out().tolist() == [f"{name}0"]
+    # A step after the discretizer sees one categorical column.
+    pipe = make_pipeline(clone(disc), OneHotEncoder(sparse_output=False)).fit(X)
+    onehot = pipe.transform(X)
+    assert onehot.shape == (60, len(np.unique(labels)))
+    np.testing.assert_array_equal(onehot.argmax(axis=1), np.unique(labels, return_inverse=True)[1])
+    frame = clone(disc).set_output(transform="pandas").fit(X).transform(X)
+    assert list(frame.columns) == [f"{name}0"]
+    np.testing.assert_array_equal(frame.to_numpy()[:, 0], labels)
+
+
+@pytest.mark.parametrize("disc", _DISCRETIZERS, ids=lambda d: type(d).__name__)
+def test_bad_data_gets_scikit_learn_messages(disc):
+    import scipy.sparse
+
+    X = np.random.default_rng(0).normal(size=(20, 2))
+    with pytest.raises(ValueError, match="Reshape your data"):
+        disc.fit(X[:, 0])
+    with pytest.raises(ValueError, match="0 sample"):
+        disc.fit(np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="Complex data not supported"):
+        disc.fit(X + 1j)
+    with pytest.raises(TypeError, match="Sparse data was passed"):
+        disc.fit(scipy.sparse.csr_matrix(X))
+    fitted = disc.fit(X)
+    with pytest.raises(ValueError, match="X has 3 features, but .* is expecting 2 features"):
+        fitted.predict(np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="Reshape your data"):
+        fitted.predict(X[:, 0])
+
+
+# --- any finite input (issue 10, item 7) -------------------------------------------------------
+
+
+def _exact_nearest(centres, row):
+    """Nearest centre by exact rational arithmetic (floats are rationals)."""
+    from fractions import Fraction
+
+    x = [Fraction(v) for v in row]
+    dist = [sum((xi - Fraction(c)) ** 2 for xi, c in zip(x, cen, strict=True)) for cen in centres]
+    return int(min(range(len(dist)), key=dist.__getitem__))
+
+
+@pytest.mark.parametrize("exponent", [510, 512, 1000, -565, -1000, 0])
+def test_voronoi_is_exact_at_any_scale(exponent):
+    # 2**510 ~ 3e153, 2**512 ~ 1e154, 2**-565 ~ 1e-170: squared distances over- or underflow.
+    base = np.random.default_rng(0).normal(size=(400, 3))
+    ref = VoronoiDiscretizer(7, rng=0).fit(base)
+    X = np.ldexp(base, exponent)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an inertia beyond 1.8e308 is inf
+        disc = VoronoiDiscretizer(7, rng=0).fit(X)
+    np.testing.assert_array_equal(disc.labels_, ref.labels_)
+    np.testing.assert_array_equal(disc.cluster_centers_, np.ldexp(ref.cluster_centers_, exponent))
+    np.testing.assert_array_equal(disc.predict(X), ref.labels_)
+    with np.errstate(over="ignore"):
+        assert disc.inertia_ == np.ldexp(ref.inertia_, 2 * exponent)
+    assert disc.n_iter_ == ref.n_iter_
+
+
+def test_voronoi_warns_when_the_inertia_leaves_the_float_range():
+    X = np.ldexp(np.random.default_rng(0).normal(size=(50, 2)), 600)
+    with pytest.warns(RuntimeWarning, match="inertia .* exceeds the float64 range"):
+        disc = VoronoiDiscretizer(3, rng=0).fit(X)
+    assert disc.inertia_ == np.inf and np.all(np.isfinite(disc.cluster_centers_))
+
+
+@pytest.mark.parametrize("fit_exponent", [0, 600, -600])
+@pytest.mark.parametrize("far", [1e20, 1e100, 1e155, 1e300, 1.7e308, 1e-170])
+def test_voronoi_predict_labels_far_rows_exactly(fit_exponent, far):
+    base = np.random.default_rng(1).normal(size=(200, 2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        disc = VoronoiDiscretizer(6, rng=0).fit(np.ldexp(base, fit_exponent))
+    rows = np.array([[far, 0.5 * far], [-far, 0.25 * far], [0.1 * far, -far], [far, far]])
+    labels = disc.predict(rows)
+    assert labels.dtype == np.int64 and np.all((labels >= 0) & (labels < 6))
+    expected = [_exact_nearest(disc.cluster_centers_, r) for r in rows]
+    assert labels.tolist() == expected
+
+
+def test_voronoi_names_coordinates_whose_squares_vanish():
+    X = np.array([[1.0, 0.0], [1.0, 1e-200], [1.0, 2e-200], [1.0, 3e-200]])
+    with pytest.raises(ValueError, match="4 distinct points.*squares vanish"):
+        VoronoiDiscretizer(3, rng=0).fit(X)
+
+
+def test_grid_puts_far_values_in_the_edge_bins():
+    grid = GridDiscretizer(n_bins=[4, 3], bounds=[[0.0, 1.0], [-1.0, 1.0]]).fit(np.zeros((1, 2)))
+    rows = [[1e18, 0.0], [-1e18, 0.0], [1.7e308, -1.7e308], [0.5, 1e300], [-1.7e308, 5e-324]]
+    assert grid.predict(rows).tolist() == [3 * 3 + 1, 0 * 3 + 1, 3 * 3 + 0, 2 * 3 + 2, 1]
+    wide = GridDiscretizer(n_bins=4, bounds=[[-1.5e308, 1.5e308]]).fit(np.zeros((1, 1)))
+    assert wide.predict([[-1.7e308], [-1e308], [0.0], [1e308], [1.79e308]]).tolist() == [
+        0,
+        0,
+        2,
+        3,
+        3,
+    ]

@@ -4,7 +4,8 @@ The world is seen from above: no gravity, four thick walls around |x|, |y| <= 4 
 friction that brings every object to rest before an action ends (the perception has no velocities,
 so the task is only Markov if motion stops when the push stops). One action is ``n_push`` substeps
 of ``space.step(dt)`` with a constant force at a point fixed on the pushed body, followed by
-``n_settle`` substeps without force.
+``n_settle`` substeps without force. A turn (world ``v2``) holds one hook point fixed and applies
+a torque about it instead (:meth:`TablePhysics.turn`).
 
 Friction is viscous (``Space.damping``, the same rate for translation and rotation), as
 ``linearDamping`` / ``angularDamping`` in a top-down Box2D world such as the paper's. It has no
@@ -41,6 +42,8 @@ try:  # the same C functions as pymunk's public methods, without the wrapper ove
             "cpBodyLocalToWorld",
             "cpBodyGetPosition",
             "cpBodyGetAngle",
+            "cpBodySetTorque",
+            "cpPivotJointNew2",
             "cpSpaceNew",
             "cpBodyNewStatic",
             "cpSegmentShapeNew",
@@ -106,6 +109,13 @@ class PhysicsConfig:
         Allowed overlap [m] (pymunk's default 0.1 is far too large for these sizes).
     iterations : int
         Chipmunk solver iterations per substep.
+    turn_angle : float
+        How far a turn (:meth:`TablePhysics.turn`) rotates a free hook about the held point
+        [rad], in (0, pi]; the torque is calibrated from it against the engine itself, per hook
+        point (:attr:`TablePhysics.turn_torques`). Used only by worlds with turn actions.
+    turn_substeps : int
+        Each substep of a turn is split into this many engine steps, so that no hook point moves
+        more than ~0.12 m per engine step even in a half turn (a point 1.5 m from the held one).
     """
 
     dt: float = 0.05
@@ -124,6 +134,8 @@ class PhysicsConfig:
     hook_turn_friction: float = 3.0
     collision_slop: float = 0.005
     iterations: int = 10
+    turn_angle: float = math.pi
+    turn_substeps: int = 8
 
     @property
     def disc_mass(self) -> float:
@@ -166,7 +178,17 @@ class PhysicsConfig:
                 "The 'hook_turn_friction' parameter of PhysicsConfig must be a float in the "
                 f"range [0, inf). Got {self.hook_turn_friction!r} instead."
             )
-        for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1)):
+        if not (
+            isinstance(self.turn_angle, int | float)
+            and not isinstance(self.turn_angle, bool)
+            and 0.0 < self.turn_angle <= math.pi
+        ):
+            raise ValueError(
+                "The 'turn_angle' parameter of PhysicsConfig must be a float in the range "
+                f"(0, pi]. Got {self.turn_angle!r} instead."
+            )
+        for name, low in (("n_push", 1), ("n_settle", 0), ("iterations", 1),
+                          ("turn_substeps", 1)):  # fmt: skip
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < low:
                 raise ValueError(
@@ -276,6 +298,7 @@ class TablePhysics:
         self._history = None  # [placement, pushes ...] of the episode, for copies
         self._vectors = _ffi.new("cpVect[2]") if self.fast else None
         self.push_force = self._calibrate_force()
+        self._turn_torques = None  # calibrated on first use: worlds without turns never pay
 
     def __getstate__(self):
         # cffi handles cannot be pickled: keep the configuration and the episode's history.
@@ -291,8 +314,11 @@ class TablePhysics:
         history, self._history = self._history, None
         if history is not None:  # replay the episode so far: the same space, bit for bit
             self.place(*history[0])
-            for push in history[1:]:
-                self.push(*push)
+            for action in history[1:]:
+                if action[0] == "turn":
+                    self.turn(action[1], action[2])
+                else:
+                    self.push(*action)
 
     # -- building -------------------------------------------------------------------------
     def _scene(self, disc_xy, hook_xy, hook_angle, hook):
@@ -363,7 +389,7 @@ class TablePhysics:
         lib.cpSpaceSetDamping(space, damping)
         lib.cpSpaceSetCollisionSlop(space, cfg.collision_slop)
         lib.cpSpaceSetIterations(space, cfg.iterations)
-        static = scene.body(lib.cpBodyNewStatic())
+        static = scene.static = scene.body(lib.cpBodyNewStatic())
         lib.cpSpaceAddBody(space, static)
         walls = [scene.shape(lib.cpSegmentShapeNew(static, a, b, r)) for a, b, r in walls]
         disc = scene.body(lib.cpBodyNew(m, moment))
@@ -414,6 +440,37 @@ class TablePhysics:
             self.shapes = self.shapes[1:]
         self._handles = self.bodies if self.fast else [b._body for b in self.bodies]
 
+    @property
+    def turn_torques(self) -> tuple[float, float, float]:
+        """The torques [N m] that turn a free hook held at H, K, E by ``turn_angle``.
+
+        Found by the secant method on the engine itself (the hook alone, the disc parked in a
+        far corner); the friction makes the angle slightly nonlinear in the torque, so a few
+        iterations are needed. Computed once, on the first turn."""
+        if self._turn_torques is None:
+            probe = TablePhysics(self.config, fast=self.fast)  # leaves this episode untouched
+            self._turn_torques = tuple(probe._calibrate_turn(p) for p in self.hook_geometry.points)
+        return self._turn_torques
+
+    def _calibrate_turn(self, local_point) -> float:
+        target = self.config.turn_angle
+        corner = self.config.wall_half_size - 2.0 * self.config.disc_radius
+
+        def angle_for(torque):
+            self.place((corner, corner), (0.0, 0.0), 0.0)
+            self._turn(local_point, torque)
+            return self.hook_pose()[2]
+
+        t0, t1 = 10.0, 100.0
+        a0, a1 = angle_for(t0), angle_for(t1)
+        for _ in range(20):
+            if abs(a1 - target) < 1e-12 or a1 == a0:
+                break
+            t0, a0, t1 = t1, a1, t1 + (target - a1) * (t1 - t0) / (a1 - a0)
+            a1 = angle_for(t1)
+        self.space = self.bodies = self.shapes = None
+        return t1
+
     def place(self, disc_xy, hook_xy, hook_angle, disc_angle=0.0) -> None:
         """Start afresh: disc centre at ``disc_xy``, hook centre of mass at ``hook_xy`` with
         angle ``hook_angle`` [rad], everything at rest, in a newly built space."""
@@ -457,6 +514,50 @@ class TablePhysics:
                 space.step(dt)
             for _ in range(cfg.n_settle):
                 space.step(dt)
+
+    def _turn(self, local_point, torque):
+        cfg = self.config
+        h = cfg.dt / cfg.turn_substeps
+        n_push, n_settle = cfg.n_push * cfg.turn_substeps, cfg.n_settle * cfg.turn_substeps
+        # The held point: a pivot to the static body at the point's current place. Its drift
+        # correction acts only while the torque does; in the settle phase it would leave a
+        # correcting velocity behind (~0.04 m/s), so it is switched off there.
+        if self.fast:
+            lib, scene, body = _lib, self.space, self.bodies[1]
+            space = scene.space
+            anchor = lib.cpBodyLocalToWorld(body, tuple(local_point))
+            pin = lib.cpPivotJointNew2(scene.static, body, anchor, tuple(local_point))
+            lib.cpSpaceAddConstraint(space, pin)
+            step, set_torque = lib.cpSpaceStep, lib.cpBodySetTorque
+            for _ in range(n_push):  # torques are cleared by every step, like forces
+                set_torque(body, torque)
+                step(space, h)
+            lib.cpConstraintSetMaxBias(pin, 0.0)
+            for _ in range(n_settle):
+                step(space, h)
+            lib.cpSpaceRemoveConstraint(space, pin)
+            lib.cpConstraintFree(pin)
+            return
+        space, body = self.space, self.bodies[1]
+        pin = pymunk.PivotJoint(space.static_body, body, body.local_to_world(local_point),
+                                local_point)  # fmt: skip
+        space.add(pin)
+        for _ in range(n_push):
+            body.torque = torque
+            space.step(h)
+        pin.max_bias = 0.0
+        for _ in range(n_settle):
+            space.step(h)
+        space.remove(pin)
+
+    def turn(self, point_index: int, sign: float) -> None:
+        """One turn action: hold hook point ``point_index`` (0 H, 1 K, 2 E) where it is and
+        apply ``sign`` times its calibrated torque (:attr:`turn_torques`; ``sign`` +1 turns
+        counter-clockwise) for ``n_push`` substeps, then ``n_settle`` without, each split into
+        ``turn_substeps`` engine steps; then let go. A free hook turns by ``turn_angle`` and the
+        held point drifts by at most ~4.5 cm (a half turn); a disc in the way is swept along."""
+        self._turn(self.hook_geometry.points[point_index], sign * self.turn_torques[point_index])
+        self._history.append(("turn", point_index, sign))
 
     def push(self, body_index: int, local_point, fx: float, fy: float) -> None:
         """One action: the force (fx, fy) [N], fixed in the world, at ``local_point`` (body

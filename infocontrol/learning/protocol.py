@@ -81,7 +81,8 @@ class _Stepper:
 
     def _step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        return np.ascontiguousarray(obs, dtype=np.float64), float(reward), terminated, truncated, info
+        obs = np.ascontiguousarray(obs, dtype=np.float64)
+        return obs, float(reward), terminated, truncated, info
 
 
 def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
@@ -226,7 +227,7 @@ def run_learning(
         eval_max_episode_steps = check_int(
             eval_max_episode_steps, "eval_max_episode_steps", low=1, owner=owner
         )
-    seed_seq = as_seed_sequence(rng)
+    seed_seq = as_seed_sequence(rng, "run_learning")
     learn_seq, eval_seq = seed_seq.spawn(2)
     eval_seqs = eval_seq.spawn(n_checkpoints + 1)
 
