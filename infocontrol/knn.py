@@ -307,7 +307,7 @@ def knn_control_information(
     n = a.size
     state_code, next_code = both[:n], both[n:]
     joint_code = _codes(np.c_[state_code, next_code])
-    seeds = as_seed_sequence(rng).spawn(n_bootstrap + 1)
+    seeds = as_seed_sequence(rng, _OWNER).spawn(n_bootstrap + 1)
 
     with _RowChunks(n_threads) as chunks:
 
