@@ -77,7 +77,7 @@ def cell_estimates(system, obs, actions, nxt, seed, combos):
     disc = ic.VoronoiDiscretizer(
         n_cells=len(actions) // 20, categorical=system.categorical or None, rng=seed
     ).fit(np.vstack([obs, nxt]))
-    s, sn = disc.transform(obs), disc.transform(nxt)
+    s, sn = disc.predict(obs), disc.predict(nxt)
     out = {}
     for estimator, correction in combos:
         out[(estimator, correction)] = ic.control_information(
