@@ -27,9 +27,11 @@ from infocontrol.estimators import (  # noqa: E402
     entropy,
     mutual_information,
 )
+from infocontrol.knn import KNN_METRICS, knn_control_information  # noqa: E402
 
 __all__ += [
     "ENTROPY_ESTIMATORS",
+    "KNN_METRICS",
     "MI_CORRECTIONS",
     "STATE_WEIGHTS",
     "ControlInformation",
@@ -38,12 +40,18 @@ __all__ += [
     "control_information",
     "empowerment",
     "entropy",
+    "knn_control_information",
     "mutual_information",
 ]
 
 # --- discretisation, sampling, experiments, ranking (discretize.py, sampling.py, ...) ----------
 from infocontrol.discretize import GridDiscretizer, VoronoiDiscretizer  # noqa: E402
-from infocontrol.experiments import TESSELLATIONS, measure_control, rank_action_sets  # noqa: E402
+from infocontrol.experiments import (  # noqa: E402
+    MEASURE_METHODS,
+    TESSELLATIONS,
+    measure_control,
+    rank_action_sets,
+)
 from infocontrol.ranking import RankCorrelation, rank_correlation  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
 from infocontrol.sampling import Transitions, random_walk  # noqa: E402
@@ -51,6 +59,7 @@ from infocontrol.sampling import Transitions, random_walk  # noqa: E402
 __all__ += [
     "TESSELLATIONS",
     "GridDiscretizer",
+    "MEASURE_METHODS",
     "RankCorrelation",
     "Transitions",
     "UnitStore",

@@ -13,7 +13,7 @@ import numpy as np
 from infocontrol._random import as_generator
 from infocontrol._validation import check_float, check_int, check_option
 
-__all__ = ["FiniteMDPEnv"]
+__all__ = ["DisplacementSystem", "FiniteMDPEnv", "axis_moves"]
 
 
 def _plogp_rows(p: np.ndarray) -> np.ndarray:
@@ -167,6 +167,123 @@ class FiniteMDPEnv(gym.Env):
         if state_weights == "uniform":
             return float(m.mean())
         return float(self.stationary_distribution(policy) @ m)
+
+
+def axis_moves(d, step):
+    """Displacements of 2 d + 1 actions in d dimensions: rest, then +-step along each axis."""
+    return np.vstack([np.zeros(d), step * np.eye(d), -step * np.eye(d)])
+
+
+class DisplacementSystem:
+    """A continuous controlled system with known control information: s' = s + b(s) D[c, a] + noise.
+
+    The state is x, uniform in [-1, 1]^d, and optionally a category c (observed as a one-hot
+    block after the d continuous columns). Action a moves x by ``b(x) * displacements[c, a]``
+    and sets the category to ``next_category[c, a]``; isotropic Gaussian noise of standard
+    deviation ``noise`` is added to x. States, categories and actions are drawn independently
+    and uniformly, so M = I(A; S' | S) = ln K - E[H(A | s, s')], with the posterior over
+    actions a ratio of Gaussian densities: :meth:`exact_control_information` computes it by
+    Monte Carlo, averaging the exact posterior entropy (no sampled action in the average).
+
+    Parameters
+    ----------
+    displacements : array_like of shape (n_actions, d) or (n_categories, n_actions, d)
+        Displacement of each action (per category).
+    noise : float
+        Standard deviation of the Gaussian noise on each continuous column.
+    next_category : array_like of int, shape (n_categories, n_actions), optional
+        The category after each action; default: unchanged.
+    scale : callable, optional
+        b(x): array (n, d) -> array (n,), a state-dependent factor of the displacements
+        (default 1).
+
+    Examples
+    --------
+    >>> from infocontrol.testing import DisplacementSystem, axis_moves
+    >>> system = DisplacementSystem(axis_moves(2, 0.1), noise=0.06)   # rest or +-0.1 per axis
+    >>> m, se = system.exact_control_information(10**5, rng=0)
+    >>> round(m, 2), se < 0.002
+    (0.73, True)
+    >>> obs, actions, next_obs = system.sample(1000, rng=0)
+    >>> obs.shape, int(actions.max())
+    ((1000, 2), 4)
+    """
+
+    def __init__(self, displacements, noise, *, next_category=None, scale=None):
+        D = np.asarray(displacements, dtype=np.float64)
+        self.displacements = D[None] if D.ndim == 2 else D
+        self.n_categories, self.n_actions, self.dim = self.displacements.shape
+        self.noise = float(noise)
+        if next_category is None:
+            next_category = np.repeat(np.arange(self.n_categories)[:, None], self.n_actions, 1)
+        self.next_category = np.asarray(next_category, dtype=np.int64)
+        self.scale = scale
+
+    @classmethod
+    def paper_like(cls, noise=0.02):
+        """Like the reference paper's observations: 6 continuous columns and a 5-value one-hot
+        pick; 17 actions: 0 rests, 1 + 2j and 2 + 2j move column j by +-step(c, j) (a step
+        that depends on the pick c, and is 0 on one column per pick, so that those actions do
+        nothing), 13-16 switch the pick to (c + 1..4) mod 5."""
+        n_cat, d = 5, 6
+        D = np.zeros((n_cat, 17, d))
+        nxt = np.repeat(np.arange(n_cat)[:, None], 17, axis=1)
+        for c in range(n_cat):
+            for j in range(d):
+                step = 0.0 if (c + j) % 5 == 0 else 0.05 + 0.05 * ((c + 2 * j) % 4)
+                D[c, 1 + 2 * j, j], D[c, 2 + 2 * j, j] = step, -step
+            nxt[c, 13:] = (c + 1 + np.arange(4)) % n_cat
+        return cls(D, noise, next_category=nxt)
+
+    @property
+    def categorical(self) -> list[int]:
+        """Observation columns of the one-hot category (empty without categories)."""
+        if self.n_categories == 1:
+            return []
+        return list(range(self.dim, self.dim + self.n_categories))
+
+    def _draw(self, n, gen):
+        x = gen.uniform(-1.0, 1.0, size=(n, self.dim))
+        c = gen.integers(0, self.n_categories, size=n)
+        a = gen.integers(0, self.n_actions, size=n)
+        b = np.ones(n) if self.scale is None else np.asarray(self.scale(x), dtype=np.float64)
+        delta = b[:, None] * self.displacements[c, a] + self.noise * gen.standard_normal(x.shape)
+        return x, c, a, b, delta
+
+    def sample(self, n, *, rng=None):
+        """(observations, actions, next_observations) of ``n`` independent transitions."""
+        gen = as_generator(rng)
+        x, c, a, _, delta = self._draw(int(n), gen)
+        if self.n_categories == 1:
+            return x, a, x + delta
+        eye = np.eye(self.n_categories)
+        obs = np.hstack([x, eye[c]])
+        nxt = np.hstack([x + delta, eye[self.next_category[c, a]]])
+        return obs, a, nxt
+
+    def exact_control_information(self, n_monte_carlo=10**7, *, rng=0, chunk=200_000):
+        """(M, standard error) in nats: Monte Carlo over (x, c, a, noise) of the exact
+        posterior entropy of the action."""
+        gen = as_generator(rng)
+        total = total_sq = 0.0
+        done = 0
+        while done < n_monte_carlo:
+            n = min(chunk, n_monte_carlo - done)
+            x, c, a, b, delta = self._draw(n, gen)
+            means = b[:, None, None] * self.displacements[c]  # (n, K, d)
+            logp = -((delta[:, None, :] - means) ** 2).sum(axis=2) / (2.0 * self.noise**2)
+            same = self.next_category[c] == self.next_category[c, a][:, None]
+            logp = np.where(same, logp, -np.inf)
+            logp -= logp.max(axis=1, keepdims=True)
+            p = np.exp(logp)
+            p /= p.sum(axis=1, keepdims=True)
+            h = _plogp_rows(p)
+            total += h.sum()
+            total_sq += (h**2).sum()
+            done += n
+        mean_h = total / done
+        se = float(np.sqrt(max(total_sq / done - mean_h**2, 0.0) / done))
+        return float(np.log(self.n_actions) - mean_h), se
 
 
 # --- a gridworld whose move sets give exact control information ---------------------------------
