@@ -100,7 +100,9 @@ def regenerate(results: Path) -> str:
     summary = rt.summarize(cfg, mi, learn)
     rel_root = results.relative_to(ROOT)
     command = (
-        f"`.venv/bin/python examples/reproduce_table1.py --scale {results.name} --out {rel_root}` "
+        f"`.venv/bin/python examples/reproduce_table1.py --scale {cfg.scale}"
+        + ("" if cfg.world == "v1" else f" --world {cfg.world}")
+        + f" --out {rel_root}` "
         f"(the results), then `.venv/bin/python paper/make_paper.py` (this table)"
     )
     table = rt.table1_markdown(summary, command=command)
