@@ -174,11 +174,15 @@ def test_a_failed_save_mid_run_stops_and_keeps_the_computed_unit(tmp_path, monke
 # A parent that runs two slow units in its own process pool, each worker writing its pid.
 _PARENT = textwrap.dedent(
     """
-    import os, sys, time
+    import os, signal, sys, time
     import xarray as xr
     from infocontrol._longrun import RunLog
     from infocontrol._parallel import run_units
 
+    # A process started in the background of a non-interactive shell (as CI may start the
+    # suite) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler;
+    # restore the handler an interactive run has, which is the case this test is about.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     pids = sys.argv[1]
 
     def unit(config):
