@@ -114,6 +114,19 @@ def lean_step_into(env, n_obs: int):
     return step_into if shape is not None and tuple(shape) == (n_obs,) else None
 
 
+def lean_noops(env, n_obs: int):
+    """The environment's ``(noop_table, noop_commit)`` if it offers the no-op table
+    (``infocontrol._lean``) on top of a lean ``step_into`` (:func:`lean_step_into`), else None.
+
+    With it, the learner's compiled loop makes the environment's no-op steps itself
+    (``infocontrol._kernels.lean``); ``domains.mediated.MediatedInteractionEnv`` offers it.
+    """
+    if lean_step_into(env, n_obs) is None:
+        return None
+    table, commit = getattr(env, "noop_table", None), getattr(env, "noop_commit", None)
+    return (table, commit) if callable(table) and callable(commit) else None
+
+
 def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) -> Transitions:
     """Walk a Gymnasium environment with random actions and record every transition.
 

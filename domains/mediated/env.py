@@ -21,6 +21,7 @@ _DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
 _OBS_PICK = 6  # index of the pick's one-hot in the observation
 _BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
 _HOOK_PICKS = ("hook_tip", "corner", "hook_end")
+_lean = None  # infocontrol._lean, imported by the first noop_table()
 
 #: The worlds as named presets: frozen constructor values of :class:`MediatedInteractionEnv`
 #: (an explicit argument overrides its preset value). ``v1`` is the world of DOMAIN.md, kept
@@ -352,6 +353,7 @@ solver_iterations
         self._executed = -1
         self._noise = False
         self._episode_scenario = scenario
+        self._noop = None  # the no-op table, built on the first noop_table()
 
     # -- randomness -----------------------------------------------------------------------
     def _uniform(self) -> float:
@@ -526,6 +528,112 @@ solver_iterations
         reward, terminated, truncated = self._advance(action)
         out[:] = self._obs
         return reward, terminated, truncated
+
+    def noop_table(self):
+        """The no-op table of the current state, for a learner's compiled loop.
+
+        A rest, or a pick whose location lies out of reach, runs no physics: the next
+        observation is the current one with the pick ``center``, the reward 0, and the episode
+        is truncated after ``max_steps`` steps. :func:`infocontrol.learning.run_learning` lets
+        its numba kernel make such steps itself from this table (layout and transition:
+        ``infocontrol._lean``), drawing the action noise from this environment's own buffered
+        numbers, then calls :meth:`noop_commit`; the environment must not be used in between.
+        The result is the transition of :meth:`step`, bit for bit.
+
+        Returns
+        -------
+        ftab : ndarray, float64
+            The noise probability, the observation after a no-op, the buffered uniforms.
+        itab : ndarray, int64
+            Counts, the episode's step count, the buffer cursor, the bit mask of the actions
+            that are no-ops now (none while the disc is in the goal: that step terminates).
+
+        Examples
+        --------
+        >>> env = MediatedInteractionEnv(frame="world", scenario="single", world="v1")
+        >>> _ = env.reset(seed=0)
+        >>> ftab, itab = env.noop_table()
+        >>> from infocontrol import _lean
+        >>> bool(itab[_lean.I_NOOP_MASK] & 1)  # a rest is always a no-op
+        True
+        >>> env.noop_commit()  # no step was made in the table
+        0
+        """
+        global _lean
+        if _lean is None:  # imported only by the learner that reads the table
+            from infocontrol import _lean
+
+        state = self._state
+        if state is None:
+            raise RuntimeError("MediatedInteractionEnv.noop_table called before reset.")
+        if self._noop is None:
+            n_obs = self._obs.shape[0]
+            itab = np.zeros(_lean.I_SIZE, dtype=np.int64)
+            itab[_lean.I_N_ACTIONS], itab[_lean.I_MAX_STEPS] = N_ACTIONS, self.max_steps
+            itab[_lean.I_N_OBS] = n_obs
+            ftab = np.zeros(_lean.F_OBS + n_obs + _BUFFER)
+            ftab[_lean.F_NOISE] = self.action_noise
+            # Per set of unreachable objects (bit k - 1 for pick k): the no-op actions.
+            masks = []
+            for out in range(16):
+                mask = 1  # rest
+                for a in range(1, N_ACTIONS):
+                    if out >> ((a - 1) // 4) & 1:
+                        mask |= 1 << a
+                masks.append(mask)
+            self._noop = (ftab, itab, ftab[_lean.F_OBS : _lean.F_OBS + n_obs],
+                          ftab[_lean.F_OBS + n_obs :], tuple(masks), None)  # fmt: skip
+        ftab, itab, obs, uniforms, masks, copied = self._noop
+        if copied is not self._uniforms:  # refilled since the last table
+            uniforms[: len(self._uniforms)] = self._uniforms
+            self._noop = self._noop[:5] + (self._uniforms,)
+        reach2, out = self._reach2, 0
+        for k in range(4):
+            x, y = state[k]
+            if x * x + y * y > reach2:
+                out |= 1 << k
+        dx, dy = state[0]
+        itab[_lean.I_NOOP_MASK : _lean.I_N_DONE + 1] = (  # the slots in their order
+            0 if dx * dx + dy * dy <= self._goal2 else masks[out],
+            self._steps,
+            self._next_uniform,
+            len(self._uniforms),
+            0,
+        )
+        obs[:] = self._obs
+        if self._pick:
+            obs[_OBS_PICK + self._pick] = 0.0
+            obs[_OBS_PICK] = 1.0
+        return ftab, itab
+
+    def noop_commit(self) -> int:
+        """Adopt the no-op steps made in the table since :meth:`noop_table`; their number.
+
+        Examples
+        --------
+        >>> env = MediatedInteractionEnv(world="v1")
+        >>> _ = env.reset(seed=0)
+        >>> _ = env.noop_table()
+        >>> env.noop_commit()
+        0
+        """
+        if self._noop is None:
+            return 0
+        itab = self._noop[1]
+        n = int(itab[_lean.I_N_DONE])
+        if n:
+            # the slots I_STEPS .. I_NOISE, in their order
+            self._steps, self._next_uniform, _, _, self._executed, noise = itab[
+                _lean.I_STEPS : _lean.I_NOISE + 1
+            ].tolist()
+            self._noise = bool(noise)
+            if self._pick:
+                obs = self._obs
+                obs[_OBS_PICK + self._pick] = 0.0
+                obs[_OBS_PICK] = 1.0
+                self._pick = 0
+            itab[_lean.I_N_DONE] = 0
+        return n
 
     def action_meaning(self, action: int) -> tuple[str, str]:
         """The (pick, direction) of an action number; see :func:`action_meaning`.

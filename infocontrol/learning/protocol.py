@@ -9,10 +9,12 @@ import numpy as np
 import xarray as xr
 from tqdm.auto import tqdm
 
+from infocontrol._kernels import lean as _kl
+from infocontrol._kernels import qlambda as _kq
 from infocontrol._random import as_seed_sequence
 from infocontrol._validation import check_int
-from infocontrol.learning.qlambda import QLambda
-from infocontrol.sampling import lean_step_into
+from infocontrol.learning.qlambda import _N_UNIFORMS, _UNIFORMS_PER_STEP, QLambda
+from infocontrol.sampling import lean_noops, lean_step_into
 
 __all__ = ["run_learning"]
 
@@ -72,6 +74,7 @@ class _Stepper:
     def __init__(self, env, n_obs):
         self.env = env
         self.step_into = lean_step_into(env, n_obs)
+        self.noops = lean_noops(env, n_obs)  # (noop_table, noop_commit) or None
         self.obs = np.empty(n_obs)
         self.step = self._step if self.step_into is None else self._lean_step
 
@@ -97,15 +100,35 @@ def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
     lengths = np.zeros(n_episodes, dtype=np.int64)
     success = np.zeros(n_episodes, dtype=np.int64)
     seed = int(env_seq.generate_state(1)[0])
+    if stepper.noops is not None:  # the no-op steps inside the kernel (infocontrol._lean)
+        table, commit = stepper.noops
+        fbuf, ibuf, greedy = agent._fbuf, agent._ibuf, _kl.greedy
+        pos = np.zeros(3, dtype=np.int64)  # next tie-break, episode steps, step limit
+        pos[2] = 0 if max_steps is None else max_steps
     for k in range(n_episodes):
         obs, info = env.reset(seed=seed if k == 0 else None)
         obs = np.ascontiguousarray(obs, dtype=np.float64)
         total, steps, terminated = 0.0, 0, False
         while True:
-            if t == 3 * _TIE_BLOCK:
-                ties, t = rng.random(3 * _TIE_BLOCK), 0
-            a = act(obs, ties[t : t + 3], True)
-            t += 3
+            if stepper.noops is not None:
+                ftab, itab = table()
+                pos[0], pos[1] = t, steps
+                a = greedy(fbuf, ibuf, obs, ties, pos, ftab, itab)
+                commit()
+                t, steps = int(pos[0]), int(pos[1])
+                if a == -2:  # the block is used up
+                    ties, t = rng.random(3 * _TIE_BLOCK), 0
+                    continue
+                if a == -1:  # truncated on a no-op step (or the step limit)
+                    terminated, info = False, None
+                    break
+                if a < 0:
+                    agent._raise(a, obs)
+            else:
+                if t == 3 * _TIE_BLOCK:
+                    ties, t = rng.random(3 * _TIE_BLOCK), 0
+                a = act(obs, ties[t : t + 3], True)
+                t += 3
             obs, r, terminated, truncated, info = step(a)
             total += r
             steps += 1
@@ -256,6 +279,7 @@ def run_learning(
     # the inner loop checks neither.
     checks = {s: k for k, s in enumerate(check_steps)}
     bounds = sorted(set(check_steps) | set(range(0, total_steps, 1000)))
+    episodes = (ep_return, ep_length, ep_end, ep_term)
     with tqdm(total=total_steps, disable=not progress, desc="learning", unit="step",
               mininterval=0.5) as bar:  # fmt: skip
         obs, _ = learn_env.reset(seed=int(learn_seq.generate_state(1)[0]))
@@ -263,6 +287,14 @@ def run_learning(
         total, length = 0.0, 0
         evaluate(0)
         for start, stop in zip(bounds, bounds[1:], strict=False):
+            if stepper.noops is not None:
+                action, total, length = _learn_stretch(
+                    learn_env, agent, stepper, action, total, length, start, stop, episodes
+                )
+                bar.update(stop - bar.n)
+                if stop in checks:
+                    evaluate(checks[stop])
+                continue
             for step in range(start + 1, stop + 1):
                 if step_into is not None:  # the lean path, inlined: it runs every step
                     reward, terminated, truncated = step_into(action, buf)
@@ -299,6 +331,49 @@ def run_learning(
         check_steps, mean_return, std_return, success_rate, mean_length,
         ep_return, ep_length, ep_end, ep_term, config, source,
     )  # fmt: skip
+
+
+def _learn_stretch(env, agent, stepper, action, total, length, start, stop, episodes):
+    """Learning steps ``start + 1 .. stop`` with the no-op steps inside the kernel.
+
+    The same calls of the learner kernel, in the same order, as the plain loop of
+    :func:`run_learning`: each call of ``_kl.learn`` learns the pending transition (the last
+    step the environment made itself), then makes the no-op steps that follow and learns from
+    them, until the environment must step (physics), an episode ends, or ``stop`` is reached.
+    Returns the next action and the running episode's return and length.
+    """
+    table, commit = stepper.noops
+    step_into, buf = stepper.step_into, stepper.obs
+    fbuf, ibuf, upos, learn = agent._fbuf, agent._ibuf, agent._upos, _kl.learn
+    ep_return, ep_length, ep_end, ep_term = episodes
+    step, code, reward = start, -1, 0.0
+    while True:
+        if upos[0] > _N_UNIFORMS - _UNIFORMS_PER_STEP:  # as QLambda._step does
+            agent._refill()
+        ftab, itab = table()
+        action = learn(fbuf, ibuf, buf, reward, code, action, ftab, itab, stop - step)
+        n = commit()
+        step += n
+        length += n
+        if action < _kq.ENDED:
+            agent._raise(action, buf)
+        if action == _kq.ENDED:
+            ep_return.append(total)
+            ep_length.append(length)
+            ep_end.append(step)
+            ep_term.append(1 if n == 0 and code & 1 else 0)
+            total, length = 0.0, 0
+            obs, _ = env.reset()
+            action = agent._begin(np.ascontiguousarray(obs, dtype=np.float64))
+        code = -1
+        if step == stop:
+            return action, total, length
+        reward, terminated, truncated = step_into(action, buf)
+        reward = float(reward)
+        step += 1
+        total += reward
+        length += 1
+        code = (1 if terminated else 0) | (2 if truncated else 0)
 
 
 def _as_dataset(check_steps, mean_return, std_return, success_rate, mean_length,
