@@ -13,7 +13,7 @@ from __future__ import annotations
 from numba import njit
 
 from infocontrol import _lean as L
-from infocontrol._kernels import JIT
+from infocontrol._kernels import JIT, JIT_STEP
 from infocontrol._kernels import qlambda as Q
 
 
@@ -50,7 +50,7 @@ def _noop_step(action, ftab, itab):
     return 1
 
 
-@njit(**JIT)
+@njit(**JIT_STEP)
 def learn(fbuf, ibuf, obs, reward, code, action, ftab, itab, limit):
     """Learn from a pending transition, then make up to ``limit`` no-op steps with learning.
 
@@ -78,7 +78,7 @@ def learn(fbuf, ibuf, obs, reward, code, action, ftab, itab, limit):
     return a
 
 
-@njit(**JIT)
+@njit(**JIT_STEP)
 def greedy(fbuf, ibuf, obs, ties, pos, ftab, itab):
     """Greedy actions of an evaluation episode and its no-op steps, from the tie-break block
     ``ties`` (three numbers per step, ``pos[0]`` the next).

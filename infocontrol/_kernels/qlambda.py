@@ -58,7 +58,9 @@ F_A0 = 3
 F_N0 = 4
 F_ALPHA = 5  # the step size of the last update (dabney: the running bound)
 F_LAST_TD = 6
-F_SIZE = 7
+F_BOYAN_EPISODES = 7  # the episode count the cached boyan numerator is for (-1: none yet)
+F_BOYAN = 8  # a0 (N0 + 1) / (N0 + (episodes + 1) ** 1.1): a pow per episode, not per step
+F_SIZE = 9
 
 # ibuf header: offsets of the regions of fbuf (F) and ibuf (I), sizes, and the two cursors
 H_KIND = 0
@@ -117,7 +119,24 @@ def _q_all(theta, idx, val, n, n_actions, q):
     # Each q[b] is summed over j in order: the same rounding as a per-action dot product.
     for b in range(n_actions):
         q[b] = 0.0
-    for j in range(n):
+    # Four features per pass over the actions: each q[b] stays in a register for four terms
+    # (added in the same order), a quarter of the loads and stores of q.
+    j = 0
+    while j + 4 <= n:
+        b0, b1 = idx[j] * n_actions, idx[j + 1] * n_actions
+        b2, b3 = idx[j + 2] * n_actions, idx[j + 3] * n_actions
+        r0, r1 = theta[b0 : b0 + n_actions], theta[b1 : b1 + n_actions]
+        r2, r3 = theta[b2 : b2 + n_actions], theta[b3 : b3 + n_actions]
+        v0, v1, v2, v3 = val[j], val[j + 1], val[j + 2], val[j + 3]
+        for b in range(n_actions):
+            s = q[b]
+            s += r0[b] * v0
+            s += r1[b] * v1
+            s += r2[b] * v2
+            s += r3[b] * v3
+            q[b] = s
+        j += 4
+    for j in range(j, n):
         base = idx[j] * n_actions
         # Indexing a slice with the range variable lets numba drop the negative-index
         # wraparound check, and LLVM vectorise the loop over actions (2x faster measured).
@@ -263,8 +282,11 @@ def _td_step(
     if step_mode == 0:
         alpha = fstate[F_A0]
     elif step_mode == 1:
-        n0 = fstate[F_N0]
-        alpha = fstate[F_A0] * (n0 + 1.0) / (n0 + (istate[I_EPISODES] + 1.0) ** 1.1)
+        if fstate[F_BOYAN_EPISODES] != istate[I_EPISODES]:
+            n0 = fstate[F_N0]
+            fstate[F_BOYAN] = fstate[F_A0] * (n0 + 1.0) / (n0 + (istate[I_EPISODES] + 1.0) ** 1.1)
+            fstate[F_BOYAN_EPISODES] = istate[I_EPISODES]
+        alpha = fstate[F_BOYAN]
         alpha = alpha / l1 if l1 > 0.0 else 0.0
     else:
         alpha = fstate[F_ALPHA]

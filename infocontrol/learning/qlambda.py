@@ -187,6 +187,7 @@ class QLambda:
         fstate[_kq.F_A0] = self.a0
         fstate[_kq.F_N0] = self.boyan_n0
         fstate[_kq.F_ALPHA] = self.a0
+        fstate[_kq.F_BOYAN_EPISODES] = -1.0
         # All state in two buffers: one float64, one int64 (see infocontrol._kernels.qlambda).
         f_regions = [
             (_kq.H_THETA, np.zeros(size)),
