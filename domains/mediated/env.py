@@ -354,6 +354,13 @@ solver_iterations
         self._noise = False
         self._episode_scenario = scenario
         self._noop = None  # the no-op table, built on the first noop_table()
+        # Per set of objects out of reach (bit k - 1 for pick k): the bit mask of the actions
+        # that are no-ops (rest, and the picks of those objects).
+        self._noop_masks = tuple(
+            sum(1 << a for a in range(1, N_ACTIONS) if out >> ((a - 1) // 4) & 1) | 1
+            for out in range(16)
+        )
+        self._noop_mask = 0
 
     # -- randomness -----------------------------------------------------------------------
     def _uniform(self) -> float:
@@ -370,27 +377,42 @@ solver_iterations
         return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
 
     def _read_state(self):
-        """Read the bodies after physics ran: the points of the state and the observation's
-        distances, computed here only (no-op actions move nothing and skip this)."""
+        """Read the bodies after physics ran: the points of the state, the observation's
+        distances and the set of no-op actions (:meth:`noop_table`), computed here only
+        (no-op actions move nothing and skip this)."""
         dx, dy, hx, hy, angle = self.physics.read()
         c, s = math.cos(angle), math.sin(angle)
         (tx, ty), (kx, ky), (ex, ey) = self._hook_local
-        tip = (hx + c * tx - s * ty, hy + s * tx + c * ty)
-        corner = (hx + c * kx - s * ky, hy + s * kx + c * ky)
-        end = (hx + c * ex - s * ey, hy + s * ex + c * ey)
-        self._state = ((dx, dy), tip, corner, end, (hx, hy), angle)
+        tip_x, tip_y = hx + c * tx - s * ty, hy + s * tx + c * ty
+        corner_x, corner_y = hx + c * kx - s * ky, hy + s * kx + c * ky
+        end_x, end_y = hx + c * ex - s * ey, hy + s * ex + c * ey
+        self._state = (
+            (dx, dy), (tip_x, tip_y), (corner_x, corner_y), (end_x, end_y), (hx, hy), angle
+        )  # fmt: skip
         hypot = math.hypot
         obs = self._obs
         obs[:6] = (
-            hypot(tip[0] - dx, tip[1] - dy),
-            hypot(corner[0] - dx, corner[1] - dy),
-            hypot(end[0] - dx, end[1] - dy),
-            hypot(tip[0], tip[1]),
-            hypot(corner[0], corner[1]),
-            hypot(end[0], end[1]),
+            hypot(tip_x - dx, tip_y - dy),
+            hypot(corner_x - dx, corner_y - dy),
+            hypot(end_x - dx, end_y - dy),
+            hypot(tip_x, tip_y),
+            hypot(corner_x, corner_y),
+            hypot(end_x, end_y),
         )
         if self.include_goal_distance:
             obs[11] = hypot(dx, dy)
+        # The reach test of _advance, per object; a step with the disc in the goal terminates.
+        d2 = dx * dx + dy * dy
+        if d2 <= self._goal2:
+            self._noop_mask = 0
+        else:
+            r2 = self._reach2
+            self._noop_mask = self._noop_masks[
+                (d2 > r2)
+                | (tip_x * tip_x + tip_y * tip_y > r2) << 1
+                | (corner_x * corner_x + corner_y * corner_y > r2) << 2
+                | (end_x * end_x + end_y * end_y > r2) << 3
+            ]
 
     def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
         c, s = math.cos(angle), math.sin(angle)
@@ -560,46 +582,25 @@ solver_iterations
         0
         """
         global _lean
-        if _lean is None:  # imported only by the learner that reads the table
-            from infocontrol import _lean
-
-        state = self._state
-        if state is None:
+        if self._state is None:
             raise RuntimeError("MediatedInteractionEnv.noop_table called before reset.")
         if self._noop is None:
+            if _lean is None:  # imported only by the learner that reads the table
+                from infocontrol import _lean
             n_obs = self._obs.shape[0]
             itab = np.zeros(_lean.I_SIZE, dtype=np.int64)
             itab[_lean.I_N_ACTIONS], itab[_lean.I_MAX_STEPS] = N_ACTIONS, self.max_steps
             itab[_lean.I_N_OBS] = n_obs
             ftab = np.zeros(_lean.F_OBS + n_obs + _BUFFER)
             ftab[_lean.F_NOISE] = self.action_noise
-            # Per set of unreachable objects (bit k - 1 for pick k): the no-op actions.
-            masks = []
-            for out in range(16):
-                mask = 1  # rest
-                for a in range(1, N_ACTIONS):
-                    if out >> ((a - 1) // 4) & 1:
-                        mask |= 1 << a
-                masks.append(mask)
-            self._noop = (ftab, itab, ftab[_lean.F_OBS : _lean.F_OBS + n_obs],
-                          ftab[_lean.F_OBS + n_obs :], tuple(masks), None)  # fmt: skip
-        ftab, itab, obs, uniforms, masks, copied = self._noop
+            dynamic = slice(_lean.I_NOOP_MASK, _lean.I_N_DONE + 1)  # these slots, in order
+            self._noop = [ftab, itab, ftab[_lean.F_OBS : _lean.F_OBS + n_obs],
+                          ftab[_lean.F_OBS + n_obs :], dynamic, None]  # fmt: skip
+        ftab, itab, obs, uniforms, dynamic, copied = self._noop
         if copied is not self._uniforms:  # refilled since the last table
             uniforms[: len(self._uniforms)] = self._uniforms
-            self._noop = self._noop[:5] + (self._uniforms,)
-        reach2, out = self._reach2, 0
-        for k in range(4):
-            x, y = state[k]
-            if x * x + y * y > reach2:
-                out |= 1 << k
-        dx, dy = state[0]
-        itab[_lean.I_NOOP_MASK : _lean.I_N_DONE + 1] = (  # the slots in their order
-            0 if dx * dx + dy * dy <= self._goal2 else masks[out],
-            self._steps,
-            self._next_uniform,
-            len(self._uniforms),
-            0,
-        )
+            self._noop[5] = self._uniforms
+        itab[dynamic] = (self._noop_mask, self._steps, self._next_uniform, len(self._uniforms), 0)
         obs[:] = self._obs
         if self._pick:
             obs[_OBS_PICK + self._pick] = 0.0

@@ -53,6 +53,7 @@ try:  # the same C functions as pymunk's public methods, without the wrapper ove
             "cpShapePointQuery",
         )
     )
+    _PUSH_CALLS = (_lib.cpSpaceStep, _lib.cpBodyApplyForceAtWorldPoint, _lib.cpBodyLocalToWorld)
 except ImportError:  # pragma: no cover - depends on the installed pymunk
     _lib = _ffi = None
     _FAST = False
@@ -296,7 +297,7 @@ class TablePhysics:
         )
         self.space = None
         self._history = None  # [placement, pushes ...] of the episode, for copies
-        self._vectors = _ffi.new("cpVect[2]") if self.fast else None
+        self._vectors = _new_vectors() if self.fast else None
         self.push_force = self._calibrate_force()
         self._turn_torques = None  # calibrated on first use: worlds without turns never pay
 
@@ -310,7 +311,7 @@ class TablePhysics:
     def __setstate__(self, state):
         self.__dict__.update(state)
         self.space = None
-        self._vectors = _ffi.new("cpVect[2]") if self.fast else None
+        self._vectors = _new_vectors() if self.fast else None
         history, self._history = self._history, None
         if history is not None:  # replay the episode so far: the same space, bit for bit
             self.place(*history[0])
@@ -491,19 +492,15 @@ class TablePhysics:
         cfg = self.config
         dt = cfg.dt
         if self.fast:
-            handle, space = body, self.space.space
-            step, apply, to_world = (
-                _lib.cpSpaceStep,
-                _lib.cpBodyApplyForceAtWorldPoint,
-                _lib.cpBodyLocalToWorld,
-            )
+            step, apply, to_world = _PUSH_CALLS
+            space = self.space.space
             # cffi structs filled in place: cheaper to pass than tuples converted on every call.
-            force, point = self._vectors[0], self._vectors[1]
+            force, point, _ = self._vectors
             force.x, force.y = fx, fy
             point.x, point.y = local_point
             # Forces are cleared by every step, so the push is re-applied each substep.
             for _ in range(cfg.n_push):
-                apply(handle, force, to_world(handle, point))
+                apply(body, force, to_world(body, point))
                 step(space, dt)
             for _ in range(cfg.n_settle):
                 step(space, dt)
@@ -662,6 +659,12 @@ class TablePhysics:
         hook.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(disc)
         self.space.reindex_shapes_for_body(hook)
+
+
+def _new_vectors():
+    # Two cpVect structs (force, point) and the array that owns them (kept alive with them).
+    pair = _ffi.new("cpVect[2]")
+    return pair[0], pair[1], pair
 
 
 class _RawScene:
