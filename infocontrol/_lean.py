@@ -31,7 +31,6 @@ executed action and noise flag. ``ftab`` (float64): the noise probability, the n
 observation, then the environment's buffered uniforms (``itab[I_N_UNIFORMS]`` of them).
 """
 
-# Slots I_NOOP_MASK .. I_NOISE are read and written as slices, in this order.
 I_N_ACTIONS = 0
 I_MAX_STEPS = 1
 I_N_OBS = 2

@@ -348,6 +348,7 @@ solver_iterations
         self._next_uniform = 0
         self._state = None
         self._obs = np.zeros(n_obs)  # the current observation, updated in place
+        self._obs_view = memoryview(self._obs)  # item writes ~3x cheaper than numpy's
         self._pick = 0
         self._steps = 0
         self._executed = -1
@@ -361,6 +362,18 @@ solver_iterations
             for out in range(16)
         )
         self._noop_mask = 0
+
+    def __getstate__(self):
+        # A memoryview cannot be pickled, and the no-op table's views would come back as
+        # copies: both are rebuilt (the table on the next noop_table()).
+        state = self.__dict__.copy()
+        del state["_obs_view"]
+        state["_noop"] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._obs_view = memoryview(self._obs)
 
     # -- randomness -----------------------------------------------------------------------
     def _uniform(self) -> float:
@@ -390,15 +403,13 @@ solver_iterations
             (dx, dy), (tip_x, tip_y), (corner_x, corner_y), (end_x, end_y), (hx, hy), angle
         )  # fmt: skip
         hypot = math.hypot
-        obs = self._obs
-        obs[:6] = (
-            hypot(tip_x - dx, tip_y - dy),
-            hypot(corner_x - dx, corner_y - dy),
-            hypot(end_x - dx, end_y - dy),
-            hypot(tip_x, tip_y),
-            hypot(corner_x, corner_y),
-            hypot(end_x, end_y),
-        )
+        obs = self._obs_view
+        obs[0] = hypot(tip_x - dx, tip_y - dy)
+        obs[1] = hypot(corner_x - dx, corner_y - dy)
+        obs[2] = hypot(end_x - dx, end_y - dy)
+        obs[3] = hypot(tip_x, tip_y)
+        obs[4] = hypot(corner_x, corner_y)
+        obs[5] = hypot(end_x, end_y)
         if self.include_goal_distance:
             obs[11] = hypot(dx, dy)
         # The reach test of _advance, per object; a step with the disc in the goal terminates.
@@ -593,15 +604,20 @@ solver_iterations
             itab[_lean.I_N_OBS] = n_obs
             ftab = np.zeros(_lean.F_OBS + n_obs + _BUFFER)
             ftab[_lean.F_NOISE] = self.action_noise
-            dynamic = slice(_lean.I_NOOP_MASK, _lean.I_N_DONE + 1)  # these slots, in order
-            self._noop = [ftab, itab, ftab[_lean.F_OBS : _lean.F_OBS + n_obs],
-                          ftab[_lean.F_OBS + n_obs :], dynamic, None]  # fmt: skip
-        ftab, itab, obs, uniforms, dynamic, copied = self._noop
+            # memoryviews: item writes from Python ~3x cheaper than numpy's
+            view = memoryview(itab)
+            self._noop = [ftab, itab, memoryview(ftab)[_lean.F_OBS : _lean.F_OBS + n_obs],
+                          ftab[_lean.F_OBS + n_obs :], view, None]  # fmt: skip
+        ftab, itab, obs, uniforms, view, copied = self._noop
         if copied is not self._uniforms:  # refilled since the last table
             uniforms[: len(self._uniforms)] = self._uniforms
             self._noop[5] = self._uniforms
-        itab[dynamic] = (self._noop_mask, self._steps, self._next_uniform, len(self._uniforms), 0)
-        obs[:] = self._obs
+            view[_lean.I_N_UNIFORMS] = len(self._uniforms)
+        view[_lean.I_NOOP_MASK] = self._noop_mask
+        view[_lean.I_STEPS] = self._steps
+        view[_lean.I_CURSOR] = self._next_uniform
+        view[_lean.I_N_DONE] = 0
+        obs[:] = self._obs_view
         if self._pick:
             obs[_OBS_PICK + self._pick] = 0.0
             obs[_OBS_PICK] = 1.0
@@ -620,20 +636,17 @@ solver_iterations
         """
         if self._noop is None:
             return 0
-        itab = self._noop[1]
-        n = int(itab[_lean.I_N_DONE])
+        view = self._noop[4]
+        n = view[_lean.I_N_DONE]
         if n:
-            # the slots I_STEPS .. I_NOISE, in their order
-            self._steps, self._next_uniform, _, _, self._executed, noise = itab[
-                _lean.I_STEPS : _lean.I_NOISE + 1
-            ].tolist()
-            self._noise = bool(noise)
+            self._steps, self._next_uniform = view[_lean.I_STEPS], view[_lean.I_CURSOR]
+            self._executed, self._noise = view[_lean.I_EXECUTED], bool(view[_lean.I_NOISE])
             if self._pick:
-                obs = self._obs
+                obs = self._obs_view
                 obs[_OBS_PICK + self._pick] = 0.0
                 obs[_OBS_PICK] = 1.0
                 self._pick = 0
-            itab[_lean.I_N_DONE] = 0
+            view[_lean.I_N_DONE] = 0
         return n
 
     def action_meaning(self, action: int) -> tuple[str, str]:
@@ -684,7 +697,7 @@ solver_iterations
                     self._read_state()
                 state = self._state
         if pick != self._pick:
-            obs = self._obs
+            obs = self._obs_view
             obs[_OBS_PICK + self._pick] = 0.0
             obs[_OBS_PICK + pick] = 1.0
             self._pick = pick
