@@ -710,6 +710,8 @@ solver_iterations
 
     def _directions(self, k, frame):
         """The frame's (e1x, e1y, e2x, e2y) at pick ``k`` in the current configuration."""
+        if frame.fixed is not None:
+            return frame.fixed
         disc, tip, corner, end, centroid, angle = self._state
         body_angle = self.physics.disc_angle() if k == 1 else (angle if k > 1 else 0.0)
         return frame.directions(salient_points(disc, tip, corner, end, centroid, k), body_angle)

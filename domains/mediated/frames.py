@@ -56,6 +56,7 @@ _ALIASES = {"origin": "goal"}
 _INDEX = {name: i for i, name in enumerate(POINTS)}
 
 _EPS = 1e-6
+_FIXED = (0, 8, 9)  # goal, unit_x, unit_y: the same world points in every configuration
 # For picks disc, hook_tip, corner, hook_end: index in the point tuple of P and of Q.
 _P_INDEX = (0, 1, 2, 3, 4)
 _Q_INDEX = (0, 1, 4, 2, 3)  # H -> E, K -> H, E -> K: the cycle E -> K -> H -> E
@@ -118,7 +119,7 @@ class Frame:
     (0.0, 1.0, -1.0, 0.0)
     """
 
-    __slots__ = ("origin", "x", "y", "name", "_io", "_ix", "_iy")
+    __slots__ = ("origin", "x", "y", "name", "_io", "_ix", "_iy", "fixed")
 
     def __init__(self, origin: str, x: str, y: str | None = None, *, name: str | None = None):
         names = {"origin": origin, "x": x, "y": y}
@@ -150,6 +151,12 @@ class Frame:
         if name is None:
             name = "-".join(p for p in (self.origin, self.x, self.y) if p is not None)
         self.name = str(name)
+        #: The directions, computed once, of a frame made of fixed world points only (the
+        #: world frame), else None: they never change, and computing them is most of a step.
+        self.fixed = None
+        if all(i in _FIXED for i in (self._io, self._ix, self._iy) if i is not None):
+            fixed = salient_points((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0)
+            self.fixed = self.directions(fixed)
 
     def __repr__(self):
         args = ", ".join(repr(p) for p in (self.origin, self.x, self.y) if p is not None)
