@@ -181,25 +181,58 @@ def _mediated_agent(env, seed):
     return QLambda(rep, 17, lam=0.9, gamma=0.95, epsilon=0.1, step_size="boyan", rng=seed)
 
 
-@pytest.mark.parametrize("source", ["env", "factory"])
-def test_lean_step_into_path_gives_the_datasets_of_the_step_path(source):
+class _NoNoops:
+    """Hides the no-op table: run_learning must make every step through ``step_into``."""
+
+    noop_table = None
+
+
+@pytest.mark.parametrize(
+    ("source", "world", "eval_cut"), [("env", "v1", None), ("factory", "v1", 7), ("env", "v2", 30)]
+)
+def test_lean_paths_give_the_datasets_of_the_step_path(source, world, eval_cut):
+    # Three paths, one transition: no-op steps inside the kernel (the default for this env),
+    # every step through step_into, every step through Gymnasium's step.
     from domains.mediated import MediatedInteractionEnv
+
+    class NoNoopsEnv(_NoNoops, MediatedInteractionEnv):
+        pass
 
     class StepOnlyEnv(_StepOnly, MediatedInteractionEnv):
         pass
 
     out = []
-    for cls in (MediatedInteractionEnv, StepOnlyEnv):
+    for cls in (MediatedInteractionEnv, NoNoopsEnv, StepOnlyEnv):
         def make(cls=cls):
-            return cls(frame="disc_hook_goal", scenario="mixed")
+            return cls(frame="disc_hook_goal", scenario="mixed", world=world)
 
         env = make() if source == "env" else make
         agent = _mediated_agent(make(), seed=2)
         out.append(run_learning(env, agent, total_steps=3000, n_checkpoints=3, eval_episodes=4,
-                                rng=5, progress=False))  # fmt: skip
+                                rng=5, progress=False, eval_max_episode_steps=eval_cut))  # fmt: skip
         out[-1].attrs.pop("config")  # holds the env's class name
     assert out[0].identical(out[1])
+    assert out[0].identical(out[2])
     assert len(out[0]["episode"]) > 10  # several episodes ended, by success and by time
+
+
+def test_the_kernel_makes_the_no_op_steps_of_a_long_run():
+    # 200,000 learning steps: learner refills (every ~1365 steps) and environment refills
+    # (every ~1024 numbers) fall inside runs of no-op steps many times.
+    from domains.mediated import MediatedInteractionEnv
+
+    class NoNoopsEnv(_NoNoops, MediatedInteractionEnv):
+        pass
+
+    out = []
+    for cls in (MediatedInteractionEnv, NoNoopsEnv):
+        env = cls(frame="world", scenario="mediated", world="v1")
+        agent = _mediated_agent(env, seed=3)
+        ds = run_learning(env, agent, total_steps=200_000, n_checkpoints=2, eval_episodes=2,
+                          rng=6, progress=False)  # fmt: skip
+        out.append((ds.drop_attrs(), agent._fbuf.tobytes(), agent._ibuf.tobytes()))
+    assert out[0][0].identical(out[1][0])
+    assert out[0][1:] == out[1][1:]  # the learner's whole state, weights to random cursor
 
 
 def test_evaluation_tie_breaks_in_blocks_are_the_per_step_stream():

@@ -1,5 +1,6 @@
 """The mediated-interaction environment: Gymnasium contract, scenarios, actions, determinism."""
 
+import copy
 import math
 import subprocess
 import sys
@@ -314,6 +315,50 @@ def test_step_into_is_step_bit_for_bit(include_goal_distance):
         assert out.tobytes() == obs.tobytes(), t
         if terminated or truncated:
             assert a.reset()[0].tobytes() == b.reset()[0].tobytes()
+
+
+@pytest.mark.parametrize("world", ["v1", "v2"])
+def test_no_op_table_steps_are_the_env_steps(world):
+    # The kernel's no-op step (infocontrol._kernels.lean) on the table against the env's own
+    # step: same observation, reward and flags at every step, the same numbers drawn (noise on,
+    # refills included), and the env continues from the committed steps as if it made them.
+    from infocontrol import _lean
+    from infocontrol._kernels.lean import _noop_step
+
+    a = MediatedInteractionEnv(frame="world", scenario="mixed", world=world)
+    b = MediatedInteractionEnv(frame="world", scenario="mixed", world=world)
+    a.reset(seed=7)
+    b.reset(seed=7)
+    out = np.empty(11)
+    actions = np.random.default_rng(3).integers(0, N_ACTIONS, size=3000).tolist()
+    made = 0
+    for t, action in enumerate(actions):
+        obs, reward, terminated, truncated, info = a.step(action)
+        ftab, itab = b.noop_table()
+        if _noop_step(action, ftab, itab):
+            got = (0.0, False, bool(itab[_lean.I_STEPS] >= itab[_lean.I_MAX_STEPS]))
+            out[:] = ftab[_lean.F_OBS : _lean.F_OBS + 11]
+            assert b.noop_commit() == 1
+            made += 1
+            assert info["pick"] == "center"
+        else:
+            assert b.noop_commit() == 0
+            got = b.step_into(action, out)
+        assert got == (reward, terminated, truncated), t
+        assert out.tobytes() == obs.tobytes(), t
+        assert (b._executed, b._noise, b._steps) == (info["executed_action"], info["noise"], a._steps)
+        if terminated or truncated:
+            assert a.reset()[0].tobytes() == b.reset()[0].tobytes()
+        if t == 1500:  # a copy taken after table use continues identically
+            b = copy.deepcopy(b)
+    assert made > 1000
+
+
+def test_no_op_table_needs_a_reset():
+    env = MediatedInteractionEnv()
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.noop_table()
+    assert env.noop_commit() == 0
 
 
 def test_step_into_rejects_a_bad_action_like_step():
