@@ -1,0 +1,798 @@
+"""A study engine: grids of independent seeded units, stored as they finish, run anywhere.
+
+A *study* is a list of units of work, each a JSON-like configuration dict that holds everything
+its result depends on (parameters and seed key), mapped by a function of one unit to an
+``xarray.Dataset``. This module turns such a list into finished, verified results:
+
+- :func:`grid` declares units as a product of axes (action sets x runs x ...);
+- :func:`unit_seed` gives each unit its ``SeedSequence`` from a key, independent of how many
+  other units exist (adding runs or action sets never changes a finished unit);
+- :func:`run_study` runs the units through any ``concurrent.futures.Executor`` (a local process
+  pool, Dask, or serially), stores each one as soon as it finishes in a
+  :class:`~infocontrol.results.UnitStore` (atomic, digest-verified, resumable), and records
+  every invocation in ``runs.jsonl``;
+- :func:`combine` assembles finished units into one dataset;
+- :func:`correlation_over_runs`, :func:`pooled_spearman` and :func:`holm` are the rank
+  statistics of a study that compares predictors of an outcome across items and domains, with
+  uncertainty from resampling the runs behind every item;
+- :func:`config_parser` builds a command line from a dataclass of settings and its presets.
+
+Nothing here knows a domain: ``examples/reproduce_table1.py`` and
+``examples/validation_study.py`` are two studies on this engine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import importlib.util
+import inspect
+import itertools
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+from scipy import stats
+
+from infocontrol._validation import check_float, check_int
+from infocontrol.ranking import _EXACT_MAX_N, _in_chunks, _kendall_rows, _spearman_rows
+
+__all__ = [
+    "StudyRun",
+    "combine",
+    "config_parser",
+    "correlation_over_runs",
+    "executor_name",
+    "grid",
+    "holm",
+    "make_executor",
+    "pooled_spearman",
+    "ranks",
+    "run_study",
+    "sem",
+    "unit_seed",
+]
+
+
+# --------------------------------------------------------------------------------------------
+# Declaring units
+# --------------------------------------------------------------------------------------------
+def unit_seed(root: int, *key: int) -> np.random.SeedSequence:
+    """The ``SeedSequence`` reached by spawning along ``key`` from ``SeedSequence(root)``.
+
+    ``SeedSequence(root).spawn(n)[i]`` is ``SeedSequence(root, spawn_key=(i,))``, and nested
+    spawns append to the key; building the sequence from the key makes a unit's seed depend on
+    its key alone, never on how many units the study has or in which order they run.
+
+    Parameters
+    ----------
+    root : int
+        The study's root seed (>= 0).
+    *key : int
+        The unit's spawn key, e.g. ``(kind, domain, run)``. Leave out what should share random
+        numbers: a key without the action set gives run r of every action set the same stream
+        (common random numbers, which sharpen comparisons between action sets).
+
+    Returns
+    -------
+    numpy.random.SeedSequence
+
+    Examples
+    --------
+    >>> from infocontrol.study import unit_seed
+    >>> import numpy as np
+    >>> spawned = np.random.SeedSequence(7).spawn(2)[1].spawn(3)[2]
+    >>> bool((unit_seed(7, 1, 2).generate_state(2) == spawned.generate_state(2)).all())
+    True
+    """
+    root = check_int(root, "root", low=0, owner="unit_seed")
+    return np.random.SeedSequence(root, spawn_key=tuple(check_int(k, "key", low=0) for k in key))
+
+
+def grid(kind: str, axes: dict, **fixed) -> list[dict]:
+    """Units of one kind: the product of ``axes`` (the last axis varies fastest), each with the
+    ``fixed`` fields.
+
+    Parameters
+    ----------
+    kind : str
+        Stored in every unit as ``"kind"`` (the unit function dispatches on it).
+    axes : dict of str -> sequence
+        Field name -> values, e.g. ``{"run": range(10), "action_set": ["a", "b"]}``.
+    **fixed
+        Fields shared by every unit (parameters, the results version, ...). They become part of
+        each unit's key in the store, so a unit is reused only if nothing it depends on changed.
+
+    Returns
+    -------
+    list of dict
+
+    Raises
+    ------
+    ValueError
+        An axis shares a name with a fixed field or is ``"kind"``, or an axis is empty.
+
+    Examples
+    --------
+    >>> from infocontrol.study import grid
+    >>> units = grid("learn", {"run": range(2), "frame": ["a", "b"]}, steps=10)
+    >>> len(units), units[1]
+    (4, {'kind': 'learn', 'steps': 10, 'run': 0, 'frame': 'b'})
+    """
+    names = list(axes)
+    clash = set(names) & (set(fixed) | {"kind"})
+    if clash:
+        raise ValueError(
+            "The 'axes' parameter of grid must not repeat a fixed field or 'kind'; "
+            f"got {sorted(clash)}."
+        )
+    values = [list(v) for v in axes.values()]
+    empty = [n for n, v in zip(names, values, strict=True) if not v]
+    if empty:
+        raise ValueError(f"The 'axes' parameter of grid has empty axes: {empty}.")
+    return [
+        {"kind": kind, **fixed, **dict(zip(names, combo, strict=True))}
+        for combo in itertools.product(*values)
+    ]
+
+
+# --------------------------------------------------------------------------------------------
+# Running units
+# --------------------------------------------------------------------------------------------
+def make_executor(
+    stack: ExitStack, *, jobs: int | None = None, dask: str = "", dask_local: int = 0
+):
+    """The executor of a study run, entered into ``stack`` (closed when the stack closes).
+
+    Parameters
+    ----------
+    stack : contextlib.ExitStack
+        Owns the Dask client or cluster, if any.
+    jobs : int, optional
+        Local worker processes; 1 runs in this process; None: all cores.
+    dask : str
+        Address of a Dask scheduler (``tcp://host:8786``); needs the ``distributed`` extra.
+    dask_local : int
+        Start a local Dask cluster with this many single-threaded worker processes.
+
+    Returns
+    -------
+    None, "serial" or concurrent.futures.Executor
+        What :func:`run_study` takes as ``executor``.
+
+    Raises
+    ------
+    ImportError
+        Dask was asked for but is not installed (the message says how to install it).
+    """
+    if dask or dask_local:
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError as exc:  # the optional extra
+            raise ImportError(
+                "Dask executors need the optional extra: pip install -e '.[distributed]'"
+            ) from exc
+        if dask:
+            client = stack.enter_context(Client(dask))
+        else:
+            cluster = stack.enter_context(
+                LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True)
+            )
+            client = stack.enter_context(Client(cluster))
+        return client.get_executor()
+    if jobs == 1:
+        return "serial"
+    return None  # run_units' default: a local process pool over `jobs` (or all) cores
+
+
+def executor_name(*, jobs: int | None = None, dask: str = "", dask_local: int = 0) -> str:
+    """How :func:`make_executor` runs, in words (for logs)."""
+    if dask:
+        return f"dask {dask}"
+    if dask_local:
+        return f"dask-local {dask_local}"
+    return "serial" if jobs == 1 else f"process pool ({jobs or 'all'} cores)"
+
+
+@dataclass
+class StudyRun:
+    """What :func:`run_study` did.
+
+    Attributes
+    ----------
+    results : list
+        One dataset per unit, in the order of the units; ``None`` where a unit is neither
+        stored nor selected.
+    complete : bool
+        Whether every unit (selected or not) is finished and verified.
+    missing : int
+        Units neither stored nor computed.
+    reused, computed : int
+        Units loaded from the store, and computed (and saved) by this call.
+    computed_indices : list of int
+        Positions of the units computed by this call.
+    quarantined : list
+        (path, reason) of stored units that failed their check and were recomputed.
+    wall_time : float
+        Seconds of this call.
+    """
+
+    results: list
+    complete: bool
+    missing: int
+    reused: int
+    computed: int
+    computed_indices: list = field(default_factory=list)
+    quarantined: list = field(default_factory=list)
+    wall_time: float = 0.0
+
+
+def _ship_by_value(fn) -> None:
+    """Workers import ``fn`` by module name; a script loaded from a path under a name that
+    import cannot find travels by value instead (cloudpickle)."""
+    name = getattr(fn, "__module__", None)
+    module = sys.modules.get(name) if name else None
+    if module is None or name == "__main__":
+        return  # __main__ is pickled by value already
+    try:
+        spec = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        spec = None
+    if spec is None or spec.origin != getattr(module, "__file__", None):
+        import cloudpickle
+
+        cloudpickle.register_pickle_by_value(module)
+
+
+def run_study(
+    fn: Callable,
+    units: Sequence[dict],
+    out,
+    *,
+    select: Callable[[dict], bool] | None = None,
+    executor=None,
+    n_jobs: int | None = None,
+    progress: bool = True,
+    log: dict | None = None,
+    desc: str = "units",
+) -> StudyRun:
+    """Run (or resume) a study: ``fn(unit)`` for every unit not yet stored under ``out``.
+
+    Parameters
+    ----------
+    fn : callable
+        Unit (a JSON-like dict) -> ``xarray.Dataset``. Depends on the unit alone (its seed comes
+        from the unit, e.g. via :func:`unit_seed`), so results never depend on order, worker or
+        executor.
+    units : sequence of dict
+        The whole study (see :func:`grid`). Its size and the stored count go into the log.
+    out : str or path-like
+        The study's directory: finished units in ``out/units`` (a
+        :class:`~infocontrol.results.UnitStore`), one line per invocation in ``out/runs.jsonl``.
+    select : callable, optional
+        Run only the units for which ``select(unit)`` is true (e.g. one kind); the others are
+        loaded if stored.
+    executor : None, "serial" or concurrent.futures.Executor
+        As in :func:`infocontrol._parallel.map_units` (see :func:`make_executor`).
+    n_jobs : int, optional
+        Workers of the default local pool.
+    progress : bool, default=True
+        A progress bar over the units to compute.
+    log : dict, optional
+        Extra fields of this invocation's ``runs.jsonl`` line (scale, seed, executor, ...).
+    desc : str
+        Label of the progress bar.
+
+    Returns
+    -------
+    StudyRun
+
+    Raises
+    ------
+    infocontrol.results.StoreWriteError
+        ``out`` cannot be written (checked before any unit runs), or a save failed mid-run (the
+        just-computed unit is kept in a temporary store named in the message).
+    KeyboardInterrupt
+        Ctrl-C, or SIGTERM (as ``infocontrol._longrun.Terminated``); finished units are kept
+        and the invocation is recorded in ``runs.jsonl`` with its status.
+
+    Notes
+    -----
+    A stored unit is used only if its bytes match its digest; one that does not is moved to
+    ``out/units/quarantine/``, reported in one ``StoreWarning`` and recomputed. Running the
+    same command again after an interruption computes only what is missing.
+
+    Examples
+    --------
+    >>> import tempfile, xarray as xr
+    >>> from infocontrol.study import grid, run_study
+    >>> units = grid("square", {"x": [1, 2, 3]})
+    >>> fn = lambda u: xr.Dataset({"y": ("x", [u["x"] ** 2])}, coords={"x": [u["x"]]})
+    >>> out = tempfile.mkdtemp()
+    >>> first = run_study(fn, units, out, executor="serial", progress=False)
+    >>> again = run_study(fn, units, out, executor="serial", progress=False)
+    >>> first.computed, again.computed, again.reused, again.complete
+    (3, 0, 3, True)
+    """
+    from infocontrol._longrun import RunLog
+    from infocontrol._parallel import RunReport, run_units
+    from infocontrol.results import UnitStore
+
+    units = list(units)
+    _ship_by_value(fn)
+    out = Path(out)
+    store = UnitStore(out / "units")
+    store.check_writable("out")
+    store.clean_temporary()
+    chosen = [i for i, u in enumerate(units) if select is None or select(u)]
+
+    def n_verified():  # units that load and verify: a damaged file is not "stored"
+        return sum(store.check(u) == "ok" for u in units)
+
+    n_before = n_verified()
+    if progress:
+        print(f"{len(units)} units ({n_before} already in {store.directory})", file=sys.stderr)
+    report = RunReport()
+    runlog = RunLog(
+        out / "runs.jsonl",
+        **(log or {}),
+        units=len(units),
+        units_stored_before=n_before,
+        units_stored_after=n_verified,
+        units_computed=lambda: report.computed,
+        units_quarantined=lambda: len(report.quarantined),
+    )
+    t0 = time.perf_counter()
+    with runlog:
+        done = run_units(
+            fn,
+            [units[i] for i in chosen],
+            store=store,
+            executor=executor,
+            n_jobs=n_jobs,
+            progress=progress,
+            desc=desc,
+            report=report,
+        )
+    wall = time.perf_counter() - t0
+    results: list = [None] * len(units)
+    for i, ds in zip(chosen, done, strict=True):
+        results[i] = ds
+    for i, u in enumerate(units):
+        if results[i] is None and store.check(u) == "ok":
+            results[i] = store.load(u)
+    missing = sum(r is None for r in results)
+    return StudyRun(
+        results=results,
+        complete=missing == 0,
+        missing=missing,
+        reused=report.reused,
+        computed=report.computed,
+        computed_indices=[chosen[j] for j in report.computed_indices],
+        quarantined=list(report.quarantined),
+        wall_time=wall,
+    )
+
+
+def combine(datasets, *, order: dict | None = None, attrs: dict | None = None) -> xr.Dataset:
+    """Finished units -> one dataset, sorted by ``run`` and reindexed to ``order``.
+
+    Parameters
+    ----------
+    datasets : iterable of xarray.Dataset
+        Units with disjoint coordinates (e.g. one per (action set, run)).
+    order : dict of str -> sequence, optional
+        Dimension -> labels, in the order wanted (missing labels become NaN).
+    attrs : dict, optional
+        Attributes of the result (the units' own are dropped).
+
+    Returns
+    -------
+    xarray.Dataset
+
+    Examples
+    --------
+    >>> import xarray as xr
+    >>> from infocontrol.study import combine
+    >>> parts = [xr.Dataset({"m": (("item", "run"), [[v]])}, coords={"item": [i], "run": [r]})
+    ...          for (i, r, v) in [("b", 1, 4.0), ("a", 0, 1.0), ("b", 0, 3.0), ("a", 1, 2.0)]]
+    >>> combine(parts, order={"item": ["b", "a"]})["m"].values.tolist()
+    [[3.0, 4.0], [1.0, 2.0]]
+    """
+    ds = xr.combine_by_coords(list(datasets), data_vars="all", combine_attrs="drop")
+    if "run" in ds.dims:
+        ds = ds.sortby("run")
+    if order:
+        ds = ds.reindex({k: list(v) for k, v in order.items()})
+    ds.attrs = dict(attrs or {})
+    return ds
+
+
+# --------------------------------------------------------------------------------------------
+# Summaries and rank statistics
+# --------------------------------------------------------------------------------------------
+def sem(da: xr.DataArray, dim: str = "run") -> xr.DataArray:
+    """Standard error of the mean over ``dim`` (ddof 1; NaN with a single run)."""
+    n = da.sizes[dim]
+    return da.std(dim, ddof=1) / np.sqrt(n) if n > 1 else da.mean(dim) * np.nan
+
+
+def ranks(values) -> np.ndarray:
+    """Ranks with 1 = largest (ties broken by position, stably)."""
+    order = np.argsort(-np.asarray(values), kind="stable")
+    out = np.empty(len(values), dtype=np.int64)
+    out[order] = np.arange(1, len(values) + 1)
+    return out
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Spearman's rho of paired rows (ties averaged); NaN where a row is constant."""
+    return _spearman_rows(stats.rankdata(x, axis=-1), stats.rankdata(y, axis=-1))
+
+
+def _resampled_means(values: np.ndarray, n_bootstrap: int, gen: np.random.Generator) -> np.ndarray:
+    """(n_bootstrap, n_items) means of each item's runs resampled with replacement."""
+    n_items, n_runs = values.shape
+    idx = gen.integers(0, n_runs, size=(n_bootstrap, n_items, n_runs))
+    return np.take_along_axis(values[None, :, :], idx, axis=2).mean(axis=2)
+
+
+def _check_runs(values, name: str, owner: str) -> np.ndarray:
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] < 1:
+        raise ValueError(
+            f"The '{name}' parameter of {owner} must be a 2-D array (items, runs); "
+            f"got shape {v.shape}."
+        )
+    if not np.all(np.isfinite(v)):
+        raise ValueError(f"The '{name}' parameter of {owner} contains NaN or infinite values.")
+    return v
+
+
+@dataclass(frozen=True)
+class RunCorrelation:
+    """Result of :func:`correlation_over_runs` (see there)."""
+
+    spearman: float
+    kendall: float
+    spearman_ci: tuple
+    kendall_ci: tuple
+    p_two_sided: float
+    p_greater: float
+    exact: bool
+    n: int
+    bootstrap: np.ndarray = field(repr=False)
+
+
+def correlation_over_runs(
+    predictor,
+    outcome,
+    *,
+    n_bootstrap: int = 2000,
+    n_permutations: int = 100_000,
+    confidence: float = 0.95,
+    rng=None,
+) -> RunCorrelation:
+    """Rank agreement of a predictor with an outcome over items, each measured in runs.
+
+    Parameters
+    ----------
+    predictor : array_like of shape (n_items, n_runs_predictor)
+        E.g. the M estimate of each action set in each of its independent MI runs.
+    outcome : array_like of shape (n_items, n_runs_outcome)
+        E.g. the learning metric of each action set in each learning run.
+    n_bootstrap : int, default=2000
+        Replicates of the intervals: the runs of every item are resampled with replacement
+        (predictor and outcome runs independently) and the correlation of the resampled means
+        recomputed. 0: no intervals.
+    n_permutations : int, default=100000
+        Random permutations for the p-values when n_items > 9 (below, all n! are enumerated).
+    confidence : float, default=0.95
+        Coverage of the percentile intervals.
+    rng : None, int, SeedSequence or Generator
+
+    Returns
+    -------
+    RunCorrelation
+        ``spearman`` and ``kendall`` (tau-b) of the item means; their bootstrap intervals;
+        ``p_two_sided`` (|rho| at least the observed) and ``p_greater`` (rho at least the
+        observed; the test of a positive association) from permuting the items' pairing;
+        ``exact``; ``n`` items; ``bootstrap`` (the Spearman replicates, NaN where a resample is
+        constant, for pooling across domains with :func:`pooled_spearman`).
+
+    Raises
+    ------
+    ValueError
+        Different numbers of items, fewer than 3 items, NaN or infinite values, or a predictor
+        or outcome constant over items (its ranking is undefined).
+
+    Notes
+    -----
+    The bootstrap interval says how much the correlation moves with other runs of the same
+    items (measurement noise), not with other items; the permutation p-value asks whether the
+    pairing of these items is better than chance. Cost O(n_bootstrap n_items n_runs) plus
+    O(n! n^2) for the exact p-values (n <= 9).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from infocontrol.study import correlation_over_runs
+    >>> rng = np.random.default_rng(0)
+    >>> truth = np.arange(6.0)
+    >>> pred = truth[:, None] + 0.1 * rng.standard_normal((6, 5))
+    >>> learn = 10 * truth[:, None] + rng.standard_normal((6, 4))
+    >>> rc = correlation_over_runs(pred, learn, n_bootstrap=200, rng=1)
+    >>> rc.spearman, rc.exact, round(rc.p_greater, 4)
+    (1.0, True, 0.0014)
+    """
+    owner = "correlation_over_runs"
+    x = _check_runs(predictor, "predictor", owner)
+    y = _check_runs(outcome, "outcome", owner)
+    if x.shape[0] != y.shape[0]:
+        raise ValueError(
+            f"The 'predictor' and 'outcome' parameters of {owner} must have the same number of "
+            f"items (rows); got {x.shape[0]} and {y.shape[0]}."
+        )
+    n = x.shape[0]
+    if n < 3:
+        raise ValueError(f"At least 3 items are needed for a rank correlation; got {n}.")
+    n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0, owner=owner)
+    n_permutations = check_int(n_permutations, "n_permutations", low=1, owner=owner)
+    confidence = check_float(
+        confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True, owner=owner
+    )
+    from infocontrol._random import as_generator
+
+    gen = as_generator(rng, owner)
+    mx, my = x.mean(axis=1), y.mean(axis=1)
+    for name, v in (("predictor", mx), ("outcome", my)):
+        if np.all(v == v[0]):
+            raise ValueError(f"The '{name}' of {owner} is constant over items: no ranking.")
+    rho = float(stats.spearmanr(mx, my).statistic)
+    tau = float(stats.kendalltau(mx, my).statistic)
+
+    exact = n <= _EXACT_MAX_N
+    if exact:
+        perms = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
+    else:
+        perms = np.argsort(gen.random((n_permutations, n)), axis=1)
+    chunk = max(1, 2_000_000 // (n * n))
+    rx, ry = stats.rankdata(mx), stats.rankdata(my)
+    null = _in_chunks(_spearman_rows, np.broadcast_to(rx, perms.shape), ry[perms], chunk)
+    eps = 1e-12  # pairings that tie the observed value count as extreme
+    p_two = float(np.mean(np.abs(null) >= abs(rho) - eps))
+    p_greater = float(np.mean(null >= rho - eps))
+    if not exact:  # the observed pairing is one of the permutations: never p = 0
+        p_two = (p_two * len(perms) + 1) / (len(perms) + 1)
+        p_greater = (p_greater * len(perms) + 1) / (len(perms) + 1)
+
+    alpha = (1.0 - confidence) / 2.0
+    rho_ci = tau_ci = (math.nan, math.nan)
+    boot = np.full(n_bootstrap, np.nan)
+    if n_bootstrap:
+        bx, by = _resampled_means(x, n_bootstrap, gen), _resampled_means(y, n_bootstrap, gen)
+        boot = _in_chunks(_spearman, bx, by, chunk)
+        tau_b = _in_chunks(_kendall_rows, bx, by, chunk)
+        ok = np.isfinite(boot) & np.isfinite(tau_b)
+        if ok.any():
+            rho_ci = tuple(float(q) for q in np.quantile(boot[ok], [alpha, 1 - alpha]))
+            tau_ci = tuple(float(q) for q in np.quantile(tau_b[ok], [alpha, 1 - alpha]))
+    return RunCorrelation(rho, tau, rho_ci, tau_ci, p_two, p_greater, exact, n, boot)
+
+
+@dataclass(frozen=True)
+class PooledSpearman:
+    """Result of :func:`pooled_spearman` (see there)."""
+
+    mean: float
+    ci: tuple
+    p_greater: float
+    per_domain: tuple
+    n_domains: int
+    bootstrap: np.ndarray = field(repr=False)
+
+
+def pooled_spearman(
+    domains: Sequence[tuple],
+    *,
+    n_bootstrap: int = 2000,
+    n_permutations: int = 100_000,
+    confidence: float = 0.95,
+    rng=None,
+) -> PooledSpearman:
+    """The mean of within-domain Spearman correlations, with a stratified permutation test.
+
+    Parameters
+    ----------
+    domains : sequence of (predictor, outcome)
+        Per domain, arrays of shape (n_items, n_runs) as in :func:`correlation_over_runs`;
+        items are compared only within their domain (M of a gridworld and of a robot are not
+        on one scale).
+    n_bootstrap : int, default=2000
+        Replicates of the interval (runs resampled within every item of every domain).
+    n_permutations : int, default=100000
+        Permutations of the test: the pairing of items is permuted within each domain at once.
+    confidence : float, default=0.95
+    rng : None, int, SeedSequence or Generator
+
+    Returns
+    -------
+    PooledSpearman
+        ``mean`` (equal weights per domain), its bootstrap ``ci``, ``p_greater`` (one-sided:
+        the fraction of stratified permutations whose mean is at least the observed one, the
+        observed pairing included), ``per_domain`` rho, ``n_domains``, ``bootstrap`` replicates.
+
+    Raises
+    ------
+    ValueError
+        No domain, or a domain that :func:`correlation_over_runs` rejects.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from infocontrol.study import pooled_spearman
+    >>> rng = np.random.default_rng(0)
+    >>> noisy = lambda n: np.arange(n)[:, None] + 4 * rng.random((n, 3))
+    >>> doms = [(noisy(n), noisy(n)) for n in (5, 6, 8)]
+    >>> res = pooled_spearman(doms, n_bootstrap=100, n_permutations=2000, rng=1)
+    >>> res.n_domains, round(res.mean, 2), res.p_greater < 0.01
+    (3, 0.94, True)
+    """
+    owner = "pooled_spearman"
+    domains = list(domains)
+    if not domains:
+        raise ValueError(f"The 'domains' parameter of {owner} must hold at least one domain.")
+    n_permutations = check_int(n_permutations, "n_permutations", low=1, owner=owner)
+    from infocontrol._random import as_generator
+
+    gen = as_generator(rng, owner)
+    seeds = gen.integers(0, 2**63, size=len(domains))
+    per = [
+        correlation_over_runs(
+            x, y, n_bootstrap=n_bootstrap, n_permutations=1, confidence=confidence, rng=int(s)
+        )
+        for (x, y), s in zip(domains, seeds, strict=True)
+    ]
+    mean = float(np.mean([p.spearman for p in per]))
+    null = np.zeros(n_permutations)
+    for x, y in domains:
+        rx = stats.rankdata(np.asarray(x, dtype=float).mean(axis=1))
+        ry = stats.rankdata(np.asarray(y, dtype=float).mean(axis=1))
+        perms = np.argsort(gen.random((n_permutations, len(rx))), axis=1)
+        null += _in_chunks(_spearman_rows, np.broadcast_to(rx, perms.shape), ry[perms], 20_000)
+    null /= len(domains)
+    p = (np.sum(null >= mean - 1e-12) + 1) / (n_permutations + 1)
+    boot = np.mean([p_.bootstrap for p_ in per], axis=0) if n_bootstrap else np.array([])
+    alpha = (1.0 - confidence) / 2.0
+    ok = boot[np.isfinite(boot)]
+    ci = (
+        tuple(float(q) for q in np.quantile(ok, [alpha, 1 - alpha])) if ok.size else (math.nan,) * 2
+    )
+    return PooledSpearman(mean, ci, float(p), tuple(p_.spearman for p_ in per), len(domains), boot)
+
+
+def holm(p_values) -> np.ndarray:
+    """Holm's step-down adjustment of p-values (family-wise error), in the input's order.
+
+    Examples
+    --------
+    >>> from infocontrol.study import holm
+    >>> holm([0.01, 0.04, 0.03, 0.2]).tolist()
+    [0.04, 0.09, 0.09, 0.2]
+    """
+    p = np.asarray(p_values, dtype=np.float64)
+    if p.ndim != 1 or np.any(~np.isfinite(p)) or np.any((p < 0) | (p > 1)):
+        raise ValueError("The 'p_values' parameter of holm must be a 1-D array in [0, 1].")
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    adjusted = np.maximum.accumulate((m - np.arange(m)) * p[order])
+    out = np.empty(m)
+    out[order] = np.minimum(adjusted, 1.0)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Command lines from settings
+# --------------------------------------------------------------------------------------------
+def _field_docs(config_cls) -> dict:
+    """The docstring under each field of a dataclass (read from the source, as Sphinx does)."""
+    try:
+        body = ast.parse(inspect.getsource(config_cls)).body[0].body
+    except (OSError, TypeError):  # defined where there is no source (an interactive session)
+        return {}
+    docs = {}
+    for node, nxt in zip(body, body[1:], strict=False):
+        if (
+            isinstance(node, ast.AnnAssign)
+            and isinstance(nxt, ast.Expr)
+            and isinstance(getattr(nxt, "value", None), ast.Constant)
+        ):
+            docs[node.target.id] = " ".join(str(nxt.value.value).split())
+    return docs
+
+
+def config_parser(
+    config_cls,
+    *,
+    scales: Sequence[str],
+    prog: str,
+    description: str,
+    choices: dict | None = None,
+    types: dict | None = None,
+    default_scale: str | None = None,
+) -> argparse.ArgumentParser:
+    """An ``argparse`` parser with ``--scale`` and one option per field of a settings dataclass.
+
+    Each field ``name`` becomes ``--name`` (underscores as dashes) with the docstring written
+    under the field as its help, and the default instance's value shown; booleans become
+    ``--x/--no-x``, tuples take several values. Every option defaults to ``None`` ("take the
+    scale's value"), so a script resolves ``scale`` and overrides itself.
+
+    Parameters
+    ----------
+    config_cls : dataclass type
+        Its default instance shows the values in ``--help``; a field named ``scale`` is skipped.
+    scales : sequence of str
+        Choices of ``--scale``.
+    prog, description : str
+    choices : dict, optional
+        Field -> allowed values (argparse rejects others and lists them in ``--help``).
+    types : dict, optional
+        Field -> a converter for argparse (e.g. one that checks a directory).
+    default_scale : str, optional
+        Default of ``--scale`` (the first of ``scales`` if omitted).
+
+    Returns
+    -------
+    argparse.ArgumentParser
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> from infocontrol.study import config_parser
+    >>> @dataclass
+    ... class Settings:
+    ...     runs: int = 2
+    ...     '''Independent runs.'''
+    >>> parser = config_parser(Settings, scales=["quick"], prog="x", description="demo")
+    >>> vars(parser.parse_args(["--runs", "3"]))
+    {'scale': 'quick', 'runs': 3}
+    """
+    docs = _field_docs(config_cls)
+    choices, types = dict(choices or {}), dict(types or {})
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument(
+        "--scale",
+        choices=tuple(scales),
+        default=default_scale or tuple(scales)[0],
+        help="preset of every default below",
+    )
+    defaults = config_cls()
+    for f in dataclasses.fields(config_cls):
+        if f.name == "scale" or not f.init:
+            continue
+        value = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        kw = dict(
+            default=None,
+            help=f"{docs.get(f.name, '')} (default: {value!r})",
+            choices=choices.get(f.name),
+        )
+        if isinstance(value, bool):
+            kw.pop("choices")
+            parser.add_argument(flag, action=argparse.BooleanOptionalAction, **kw)
+        elif isinstance(value, tuple):
+            kind = type(value[0]) if value else str
+            parser.add_argument(
+                flag, nargs="+", type=types.get(f.name, kind), metavar=f.name.upper(), **kw
+            )
+        else:
+            parser.add_argument(flag, type=types.get(f.name, type(value)), **kw)
+    return parser
