@@ -43,16 +43,22 @@ def worker(args) -> None:
     sys.path.insert(0, str(root / "examples"))
     import reproduce_table1 as rt
 
+    try:  # the units' home since the study engine (issue 14); older trees keep them in the script
+        from domains.mediated.units import learning_unit, mi_unit
+    except ImportError:
+        learning_unit, mi_unit = rt.learning_unit, rt.mi_unit
+    from domains.mediated import SCENARIOS
+
     smoke = rt.science(rt.make_config("smoke"))
     for rep in ("rbf", "fsr"):  # compile (or load the numba cache) outside the timing
-        rt.learning_unit(smoke, "world", "mixed", rep, 0)
+        learning_unit(smoke, "world", "mixed", rep, 0)
     cfg = rt.science(rt.make_config("paper", learn_steps=args.steps, n_checkpoints=args.evals - 1,
                                     eval_episodes=args.eval_episodes))  # fmt: skip
     for frame in args.frames:
-        for scenario in rt.SCENARIOS:
+        for scenario in SCENARIOS:
             for rep in ("rbf", "fsr"):
                 t0 = time.process_time()
-                ds = rt.learning_unit(cfg, frame, scenario, rep, 0)
+                ds = learning_unit(cfg, frame, scenario, rep, 0)
                 cpu = time.process_time() - t0
                 eval_steps = float(ds["mean_episode_length"].sum()) * args.eval_episodes
                 digest = hashlib.sha256()
@@ -62,9 +68,9 @@ def worker(args) -> None:
                                   "steps": args.steps + eval_steps,
                                   "digest": digest.hexdigest()}), flush=True)  # fmt: skip
     if args.mi:
-        rt.mi_unit(rt.science(rt.make_config("smoke")), "world", 0)  # compile
+        mi_unit(rt.science(rt.make_config("smoke")), "world", 0)  # compile
         t0 = time.process_time()
-        rt.mi_unit(rt.science(rt.make_config("paper")), "disc_hook_goal", 0)
+        mi_unit(rt.science(rt.make_config("paper")), "disc_hook_goal", 0)
         print(json.dumps({"unit": "mi", "cpu": time.process_time() - t0}), flush=True)
 
 

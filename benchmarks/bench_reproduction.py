@@ -24,6 +24,8 @@ sys.path.insert(0, str(ROOT))
 
 import reproduce_table1 as rt  # noqa: E402
 
+from domains.mediated.units import learning_unit, mi_unit  # noqa: E402
+
 GOAL_HOURS = 3.0
 
 
@@ -39,15 +41,15 @@ def main(argv=None) -> int:
     # Learning: a sample of the grid (both representations, every scenario, two frames).
     sample = rt.science(rt.make_config("paper", learn_steps=args.learn_steps, n_checkpoints=4,
                                        eval_episodes=10))  # fmt: skip
-    rt.learning_unit(sample, "world", "single", "fsr", 0)  # compile outside the timing
-    rt.learning_unit(sample, "world", "single", "rbf", 0)
+    learning_unit(sample, "world", "single", "fsr", 0)  # compile outside the timing
+    learning_unit(sample, "world", "single", "rbf", 0)
     learn_time = eval_steps = 0.0
     n_units = 0
     for frame in ("world", "disc_hook_goal"):
         for scenario in paper.scenarios:
             for rep in paper.representations:
                 t0 = time.perf_counter()
-                ds = rt.learning_unit(sample, frame, scenario, rep, 0)
+                ds = learning_unit(sample, frame, scenario, rep, 0)
                 learn_time += time.perf_counter() - t0
                 eval_steps += float(ds["mean_episode_length"].sum()) * sample["eval_episodes"]
                 n_units += 1
@@ -56,9 +58,9 @@ def main(argv=None) -> int:
     mean_eval_len = eval_steps / (n_units * (sample["n_checkpoints"] + 1) * sample["eval_episodes"])
 
     # One MI unit at the paper's size.
-    rt.mi_unit(rt.science(rt.make_config("smoke")), "world", 0)  # compile
+    mi_unit(rt.science(rt.make_config("smoke")), "world", 0)  # compile
     t0 = time.perf_counter()
-    rt.mi_unit(sci, "disc_hook_goal", 0)
+    mi_unit(sci, "disc_hook_goal", 0)
     mi_time = time.perf_counter() - t0
 
     n_learn = len(paper.frames) * len(paper.scenarios) * len(paper.representations) * 20

@@ -33,6 +33,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,7 @@ from infocontrol._validation import check_float, check_int
 from infocontrol.ranking import _EXACT_MAX_N, _in_chunks, _kendall_rows, _spearman_rows
 
 __all__ = [
+    "ConfigParser",
     "StudyRun",
     "combine",
     "config_parser",
@@ -58,6 +60,7 @@ __all__ = [
     "run_study",
     "sem",
     "unit_seed",
+    "writable_directory",
 ]
 
 
@@ -262,6 +265,7 @@ def run_study(
     progress: bool = True,
     log: dict | None = None,
     desc: str = "units",
+    note: str = "",
 ) -> StudyRun:
     """Run (or resume) a study: ``fn(unit)`` for every unit not yet stored under ``out``.
 
@@ -279,8 +283,12 @@ def run_study(
     select : callable, optional
         Run only the units for which ``select(unit)`` is true (e.g. one kind); the others are
         loaded if stored.
-    executor : None, "serial" or concurrent.futures.Executor
-        As in :func:`infocontrol._parallel.map_units` (see :func:`make_executor`).
+    executor : None, "serial", concurrent.futures.Executor or callable
+        As in :func:`infocontrol._parallel.map_units`: None is a local process pool over
+        ``n_jobs`` (or all) cores, ``"serial"`` this process. A callable takes an
+        ``ExitStack`` and returns one of these (e.g. ``functools.partial(make_executor,
+        dask_local=2)``): it is opened inside this call, so that starting a cluster is timed and
+        a failure to start it is logged, and closed when the units are done.
     n_jobs : int, optional
         Workers of the default local pool.
     progress : bool, default=True
@@ -289,6 +297,8 @@ def run_study(
         Extra fields of this invocation's ``runs.jsonl`` line (scale, seed, executor, ...).
     desc : str
         Label of the progress bar.
+    note : str
+        Appended to the header line printed with ``progress`` (e.g. the seed and scale).
 
     Returns
     -------
@@ -338,7 +348,8 @@ def run_study(
 
     n_before = n_verified()
     if progress:
-        print(f"{len(units)} units ({n_before} already in {store.directory})", file=sys.stderr)
+        head = f"{len(units)} units ({n_before} already in {store.directory})"
+        print(head + (f", {note}" if note else ""), file=sys.stderr)
     report = RunReport()
     runlog = RunLog(
         out / "runs.jsonl",
@@ -350,7 +361,9 @@ def run_study(
         units_quarantined=lambda: len(report.quarantined),
     )
     t0 = time.perf_counter()
-    with runlog:
+    with runlog, ExitStack() as stack:
+        if callable(executor) and not isinstance(executor, Executor):
+            executor = executor(stack)
         done = run_units(
             fn,
             [units[i] for i in chosen],
@@ -718,6 +731,68 @@ def _field_docs(config_cls) -> dict:
     return docs
 
 
+def writable_directory(text: str) -> str:
+    """An ``argparse`` type: a directory that is writable or can be created (nothing is made).
+
+    Raises ``argparse.ArgumentTypeError`` saying why not (names a file, not writable, ...), so
+    a bad output directory is a usage error before any work.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from infocontrol.study import writable_directory
+    >>> d = tempfile.mkdtemp()
+    >>> writable_directory(d + "/new/sub") == d + "/new/sub"
+    True
+    """
+    from infocontrol.results import unwritable_reason
+
+    reason = unwritable_reason(text)
+    if reason:
+        raise argparse.ArgumentTypeError(f"{text} {reason}")
+    return text
+
+
+class ConfigParser(argparse.ArgumentParser):
+    """The parser of :func:`config_parser`: an ``ArgumentParser`` that also builds the config."""
+
+    config_types: dict
+
+    def parse_config(self, make: Callable, argv=None):
+        """``argv`` -> ``make(scale, **given)``, every bad value a usage error (exit 2, one line).
+
+        Parameters
+        ----------
+        make : callable
+            ``make(scale, **overrides)`` -> config; raises ValueError or TypeError naming the
+            option for a bad value (its message becomes the usage error).
+        argv : list of str, optional
+            ``sys.argv[1:]`` if omitted.
+
+        Returns
+        -------
+        The config. Options not given take the scale's values; a converter in ``types`` (of
+        :func:`config_parser`) checks the scale's value of its field too, e.g. that the preset's
+        output directory is writable.
+        """
+        args = vars(self.parse_args(argv))
+        scale = args.pop("scale")
+        given = {
+            k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None
+        }
+        try:
+            cfg = make(scale, **given)
+        except (TypeError, ValueError) as exc:  # e.g. --jobs -3, --frames world world
+            self.error(str(exc))
+        for name, convert in self.config_types.items():
+            if name not in given:
+                try:
+                    convert(getattr(cfg, name))
+                except (argparse.ArgumentTypeError, TypeError, ValueError) as exc:
+                    self.error(f"argument --{name.replace('_', '-')}: {exc}")
+        return cfg
+
+
 def config_parser(
     config_cls,
     *,
@@ -727,13 +802,14 @@ def config_parser(
     choices: dict | None = None,
     types: dict | None = None,
     default_scale: str | None = None,
-) -> argparse.ArgumentParser:
+    default_label: str = "default",
+) -> ConfigParser:
     """An ``argparse`` parser with ``--scale`` and one option per field of a settings dataclass.
 
     Each field ``name`` becomes ``--name`` (underscores as dashes) with the docstring written
     under the field as its help, and the default instance's value shown; booleans become
     ``--x/--no-x``, tuples take several values. Every option defaults to ``None`` ("take the
-    scale's value"), so a script resolves ``scale`` and overrides itself.
+    scale's value"); :meth:`ConfigParser.parse_config` resolves the scale and the overrides.
 
     Parameters
     ----------
@@ -745,13 +821,22 @@ def config_parser(
     choices : dict, optional
         Field -> allowed values (argparse rejects others and lists them in ``--help``).
     types : dict, optional
-        Field -> a converter for argparse (e.g. one that checks a directory).
+        Field -> a converter for argparse (e.g. :func:`writable_directory`); it also checks the
+        scale's value in :meth:`ConfigParser.parse_config`.
     default_scale : str, optional
         Default of ``--scale`` (the first of ``scales`` if omitted).
+    default_label : str, default="default"
+        How the help names the default instance's values, e.g. ``"quick"`` when they are the
+        quick preset's: ``(quick: 5)``.
 
     Returns
     -------
-    argparse.ArgumentParser
+    ConfigParser
+
+    Raises
+    ------
+    SystemExit
+        When parsing: a bad value, with a one-line usage error naming the option (exit 2).
 
     Examples
     --------
@@ -764,10 +849,13 @@ def config_parser(
     >>> parser = config_parser(Settings, scales=["quick"], prog="x", description="demo")
     >>> vars(parser.parse_args(["--runs", "3"]))
     {'scale': 'quick', 'runs': 3}
+    >>> parser.parse_config(lambda scale, **given: Settings(**given), ["--runs", "3"])
+    Settings(runs=3)
     """
     docs = _field_docs(config_cls)
     choices, types = dict(choices or {}), dict(types or {})
-    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser = ConfigParser(prog=prog, description=description)
+    parser.config_types = types
     parser.add_argument(
         "--scale",
         choices=tuple(scales),
@@ -782,7 +870,7 @@ def config_parser(
         flag = "--" + f.name.replace("_", "-")
         kw = dict(
             default=None,
-            help=f"{docs.get(f.name, '')} (default: {value!r})",
+            help=f"{docs.get(f.name, '')} ({default_label}: {value!r})",
             choices=choices.get(f.name),
         )
         if isinstance(value, bool):

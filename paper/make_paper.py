@@ -14,12 +14,12 @@ with the new tables. Nothing in that block is typed by hand. A grid that is stil
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import re
 import sys
 from pathlib import Path
 
-import numpy as np
 import xarray as xr
 
 PAPER = Path(__file__).resolve().parent
@@ -29,13 +29,16 @@ sys.path.insert(0, str(ROOT))
 
 import reproduce_table1 as rt  # noqa: E402
 
+from domains.mediated import table1  # noqa: E402
+from infocontrol import study  # noqa: E402
+
 
 def load(results: Path):
     """The config and the MI / learning datasets of one results directory."""
     mi = xr.open_dataset(results / "mutual_information.nc").load()
     learn = xr.open_dataset(results / "learning_curves.nc").load()
     sci = json.loads(mi.attrs["config"])
-    fields = {f.name for f in rt.dataclasses.fields(rt.Config)}
+    fields = {f.name for f in dataclasses.fields(rt.Config)}
     cfg = rt.Config(**{k: tuple(v) if isinstance(v, list) else v
                        for k, v in sci.items() if k in fields})  # fmt: skip
     cfg.out = str(results)
@@ -54,10 +57,7 @@ def load_grid(results: Path):
     """
     from infocontrol.results import UnitStore
 
-    # A directory is named <scale> (world v1, the first runs) or <scale>-<world>, e.g. paper-v2.
-    scale, _, world = results.name.partition("-")
-    scale = scale if scale in rt.PRESETS else "paper"
-    cfg = rt.make_config(scale, out=str(results), world=world or "v1")
+    cfg = rt.results_config(results)  # named <scale> (world v1) or <scale>-<world>: paper-v2
     store = UnitStore(results / "units")
     units = rt.build_units(cfg)
     done = [u for u in units if store.check(u) == "ok"]  # stored and verified
@@ -76,7 +76,7 @@ def load_grid(results: Path):
     note = ""
     if len(done) < len(units):
         note = (
-            f"Partial {scale}-scale run: {len(done)} of {len(units)} units done; this table "
+            f"Partial {cfg.scale}-scale run: {len(done)} of {len(units)} units done; this table "
             f"uses the {len(complete['mi'])} complete MI runs and {len(complete['learn'])} "
             f"complete learning runs (of {cfg.mi_runs} and {cfg.learn_runs})."
         )
@@ -97,7 +97,7 @@ def regenerate(results: Path) -> str:
             learn.to_netcdf(results / "learning_curves.nc")
     else:
         cfg, mi, learn = load(results)
-    summary = rt.summarize(cfg, mi, learn)
+    summary = table1.summarize(mi, learn, seed=cfg.seed)
     rel_root = results.relative_to(ROOT)
     command = (
         f"`.venv/bin/python examples/reproduce_table1.py --scale {cfg.scale}"
@@ -105,7 +105,7 @@ def regenerate(results: Path) -> str:
         + f" --out {rel_root}` "
         f"(the results), then `.venv/bin/python paper/make_paper.py` (this table)"
     )
-    table = rt.table1_markdown(summary, command=command)
+    table = table1.table1_markdown(summary, command=command)
     core_hours = (float(mi["seconds"].sum()) + float(learn["seconds"].sum())) / 3600
     note = (note + " " if note else "") + (
         f"Compute: {core_hours:.2f} core-hours, the sum of the units' own times (`seconds` in "
@@ -115,7 +115,7 @@ def regenerate(results: Path) -> str:
     table = note + "\n\n" + table
     (results / "table1.md").write_text(table)
     summary.to_netcdf(results / "table1.nc")
-    rt.write_figures(results, mi, learn, summary, domain_figures=False)  # Figs. 1-2: figures/
+    table1.write_figures(results, learn, summary)  # Figs. 1-2 are in figures/
     rel = results.relative_to(PAPER)
     agreement = agreement_table(summary)
     return (
@@ -161,7 +161,7 @@ def scenario_table(learn) -> str:
     """R_global's parts: <R> summed over checkpoints, per scenario x representation (mean over
     runs +- SEM), so that one can see which scenarios were learned at all."""
     part = learn["mean_return"].isel(checkpoint=slice(1, None)).sum("checkpoint", skipna=False)
-    mean, sem = part.mean("run"), part.std("run", ddof=1) / np.sqrt(part.sizes["run"])
+    mean, sem = part.mean("run"), study.sem(part)
     cols = [(sc, rep) for sc in learn.scenario.values for rep in learn.representation.values]
     lines = ["| frame | " + " | ".join(f"{sc} {rep.upper()}" for sc, rep in cols) + " |",
              "|---|" + "---|" * len(cols)]  # fmt: skip

@@ -1,14 +1,16 @@
 """Recompute stored units of a Table 1 run with the current code and compare them, value by value.
 
     python paper/verify_units.py [--scale paper] [--kind mi] [--first 0] [--count N]
+    python paper/verify_units.py --results paper/results/paper-v2 --kind learn --count 2
 
-Each selected unit is run again from its configuration alone (``run_unit`` of
-``examples/reproduce_table1.py``, in this process) and compared with the unit stored under
-``paper/results/<scale>/units`` (committed for the paper scale); every variable but the timings
-must be identical, and the stored file must match its digest. Use it after
-changing a kernel that should not change results (a faster algorithm, threads), or on a new
-machine. At the paper scale an MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if any
-unit differs or is missing.
+Each selected unit of the grid of ``examples/reproduce_table1.py`` is run again from its
+configuration alone (``domains.mediated.units.run_unit``, in this process) and compared with the
+unit stored under ``paper/results/<scale>/units`` (committed for the paper scale), or under
+``--results DIR`` (a directory named like the grid: ``paper-v2`` is world v2 at the paper scale);
+every variable but the timings must be identical, and the stored file must match its digest.
+Use it after changing a kernel that should not change results (a faster algorithm, threads), or
+on a new machine. At the paper scale an MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if
+any unit differs or is missing.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ sys.path.insert(0, str(PAPER.parent / "examples"))
 
 import reproduce_table1 as rt1  # noqa: E402
 
+from domains.mediated.units import run_unit  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
 
 
@@ -35,17 +38,20 @@ def differing(new, old) -> list[str]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scale", default="paper", help="results/<scale> to check (paper)")
+    parser.add_argument("--scale", default="paper", help="paper/results/<scale> to check (paper)")
+    parser.add_argument("--results", type=Path, default=None,
+                        help="directory to check instead, named <scale>[-<world>]")  # fmt: skip
     parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
     parser.add_argument("--first", type=int, default=0, help="index of the first unit")
     parser.add_argument("--count", type=int, default=None, help="units to check (all)")
     args = parser.parse_args(argv)
-    directory = PAPER / "results" / args.scale / "units"
+    results = args.results or PAPER / "results" / args.scale
+    directory = results / "units"
     if not directory.is_dir():  # UnitStore would create it, and make_paper.py then sees a grid
-        print(f"{directory.relative_to(PAPER.parent)}: no stored units to verify")
+        print(f"{directory}: no stored units to verify")
         return 1
     store = UnitStore(directory)
-    units = rt1.build_units(rt1.make_config(args.scale))
+    units = rt1.build_units(rt1.results_config(results))
     if args.kind != "all":
         units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]
     stop = None if args.count is None else args.first + args.count
@@ -59,7 +65,7 @@ def main(argv=None) -> int:
             bad += 1
             continue
         t = time.perf_counter()
-        diff = differing(rt1.run_unit(unit), store.load(unit))
+        diff = differing(run_unit(unit), store.load(unit))
         bad += bool(diff)
         verdict = f"differs in {', '.join(diff)}" if diff else "identical"
         print(f"{name}: {verdict} ({time.perf_counter() - t:.1f} s)", flush=True)

@@ -310,12 +310,14 @@ def test_reproduction_accepts_knn_and_leaves_the_cell_estimates_alone():
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
     import reproduce_table1 as rt
 
+    from domains.mediated.units import run_unit
+
     def first_mi_unit(estimates):
         cfg = rt.make_config(
             "smoke", estimates=estimates, mi_transitions=1500, mi_cells=30, mi_runs=1
         )
         unit = next(u for u in rt.build_units(cfg) if u["kind"] != "learn")
-        return rt.run_unit(unit).expected_mutual_information.values.reshape(-1)
+        return run_unit(unit).expected_mutual_information.values.reshape(-1)
 
     with pytest.warns(UndersampledWarning):
         with_knn = first_mi_unit(("plugin", "plugin+shuffle", "knn"))

@@ -21,6 +21,8 @@ import make_paper  # noqa: E402
 import reproduce_table1 as rt  # noqa: E402
 import verify_units  # noqa: E402
 
+from domains.mediated import table1  # noqa: E402
+
 PAPER_SCALE = PAPER / "results" / "paper"
 
 
@@ -50,7 +52,7 @@ def test_assembled_files_are_what_the_units_assemble_to(paper_grid):
 
 def test_committed_summary_is_recomputed_from_the_results(paper_grid):
     cfg, mi, learn, _ = paper_grid
-    summary = rt.summarize(cfg, mi, learn)
+    summary = table1.summarize(mi, learn, seed=cfg.seed)
     committed = xr.load_dataset(PAPER_SCALE / "table1.nc")
     for var in ("r_global", "r_global_sem", "mutual_information", "spearman", "kendall"):
         np.testing.assert_allclose(summary[var].values, committed[var].values, err_msg=var)

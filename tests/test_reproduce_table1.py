@@ -30,6 +30,9 @@ def _load_script():
 
 rt = _load_script()
 
+from domains.mediated import FRAMES, table1, units  # noqa: E402
+from infocontrol import study  # noqa: E402
+
 # A grid small enough to run several times in the suite: six frames (the ranking needs them),
 # one scenario, one representation.
 MICRO = dict(
@@ -183,7 +186,7 @@ def test_resume_after_sigkill_equals_uninterrupted_run(tmp_path):
     # string width that truncated frame names on writing.
     for name in ("mutual_information.nc", "learning_curves.nc", "table1.nc"):
         written = xr.load_dataset(killed / name)
-        assert list(written.frame.values) == list(rt.FRAMES), name
+        assert list(written.frame.values) == list(FRAMES), name
         xr.testing.assert_identical(
             _numbers(written), _numbers(xr.load_dataset(tmp_path / "clean" / name))
         )
@@ -210,13 +213,13 @@ def test_a_units_config_and_result_do_not_depend_on_the_grid():
                     and u["frame"] == "disc_hook_goal" and u["run"] == 1)  # fmt: skip
 
     assert unit(small) == unit(large)  # the same key: a finished unit is reused
-    a, b = rt.run_unit(unit(small)), rt.run_unit(unit(large))
+    a, b = units.run_unit(unit(small)), units.run_unit(unit(large))
     xr.testing.assert_identical(_numbers(a), _numbers(b))
 
 
 def test_common_random_numbers_across_frames_independent_runs():
     cfg = rt.science(rt.make_config("smoke", mi_transitions=300))
-    walk = {(f, r): rt.walk_unit(cfg, f, r) for f in ("world", "disc_hook_goal") for r in (0, 1)}
+    walk = {(f, r): units.walk_unit(cfg, f, r) for f in ("world", "disc_hook_goal") for r in (0, 1)}
     # Run r of every frame draws the same actions; different runs draw different ones.
     np.testing.assert_array_equal(walk["world", 0]["act"], walk["disc_hook_goal", 0]["act"])
     assert not np.array_equal(walk["world", 0]["act"], walk["world", 1]["act"])
@@ -228,13 +231,13 @@ def test_r_global_sums_checkpoints_after_the_start_and_sem_is_over_runs():
     ret[..., 0] = 1e6  # step 0 must not count
     learn = xr.Dataset({"mean_return": (("frame", "scenario", "representation", "run",
                                          "checkpoint"), ret)})  # fmt: skip
-    R = rt.r_global(learn)
+    R = table1.r_global(learn)
     expected = ret[..., 1:].sum(axis=(1, 2, 4))  # (frame, run)
     np.testing.assert_allclose(R.transpose("frame", "run"), expected)
     sem = expected.std(axis=1, ddof=1) / np.sqrt(4)
-    np.testing.assert_allclose(rt._sem(R).transpose("frame"), sem)
+    np.testing.assert_allclose(study.sem(R).transpose("frame"), sem)
     learn["mean_return"][0, 0, 0, 0, 2] = np.nan  # a missing unit must not count as 0
-    assert np.isnan(rt.r_global(learn)[0, 0])
+    assert np.isnan(table1.r_global(learn)[0, 0])
 
 
 def test_every_config_field_is_in_a_unit_key_or_describes_the_grid():
@@ -364,7 +367,7 @@ def test_jobs_means_what_help_says():
 
     cfg = rt.make_config("smoke", jobs=0)
     with ExitStack() as stack:
-        assert rt._executor(cfg, stack) is None  # the default pool ...
+        assert study.make_executor(stack, jobs=cfg.jobs) is None  # the default pool ...
     pool, owned = par.resolve_executor(None, n_jobs=cfg.jobs or None)
     try:
         assert owned and pool._max_workers == os.cpu_count()  # ... over all cores
@@ -377,7 +380,7 @@ def test_jobs_means_what_help_says():
 
 def _summary(r_mean, r_sem, m, zero_scenario=True):
     """A summary from synthetic units: R_global of each frame near r_mean +- r_sem (two runs)."""
-    frames = list(rt.FRAMES)
+    frames = list(FRAMES)
     cfg = rt.make_config("smoke", **{**MICRO, "scenarios": ("single", "mediated")})
     runs = np.array([np.asarray(r_mean) - np.asarray(r_sem), np.asarray(r_mean) + r_sem])
     # <R> per checkpoint: R_global of a run spread over 2 checkpoints of the 'single' scenario.
@@ -402,7 +405,7 @@ def _summary(r_mean, r_sem, m, zero_scenario=True):
         coords={"frame": frames, "estimate": est},
         attrs={"config": json.dumps(rt.science(cfg))},
     )
-    return rt.summarize(cfg, mi, learn, n_bootstrap=0)
+    return table1.summarize(mi, learn, seed=cfg.seed, n_bootstrap=0)
 
 
 def test_table_shows_ties_within_one_sem_and_a_reading_made_from_the_numbers():
@@ -412,7 +415,7 @@ def test_table_shows_ties_within_one_sem_and_a_reading_made_from_the_numbers():
     np.testing.assert_allclose(summary["r_global_sem"], sem)
     tied = summary["r_global_tied_rank"].values
     assert tied.tolist() == [1.5, 1.5, 3.0, 4.5, 4.5, 6.0]
-    table = rt.table1_markdown(summary)
+    table = table1.table1_markdown(summary)
     assert table.count("| 1-2 (tie) |") == 2 and table.count("| 4-5 (tie) |") == 2
     # The correlations against the tied ranks are rank_correlation's, printed in the table.
     import infocontrol as ic
@@ -425,9 +428,9 @@ def test_table_shows_ties_within_one_sem_and_a_reading_made_from_the_numbers():
     rho = float(summary["spearman"].sel(estimate="plugin"))
     assert rho == -1.0
     assert f"is strongly negatively correlated with R_global's (Spearman rho = {rho:.2f}" in table
-    assert "does not separate world and centroid_fixpoint" in table  # rt.FRAMES order
+    assert "does not separate world and centroid_fixpoint" in table  # FRAMES order
     assert "Every frame scores 0 in the mediated scenario" in table
-    flipped = rt.table1_markdown(_summary(r, np.full(6, 0.1), [1.5, 1.4, 1.3, 1.2, 1.1, 1.0],
+    flipped = table1.table1_markdown(_summary(r, np.full(6, 0.1), [1.5, 1.4, 1.3, 1.2, 1.1, 1.0],
                                           zero_scenario=False))  # fmt: skip
     assert "is strongly positively correlated with R_global's (Spearman rho = 1.00" in flipped
     assert "(tie)" not in flipped and "scores 0" not in flipped
@@ -441,7 +444,7 @@ def test_table_shows_ties_within_one_sem_and_a_reading_made_from_the_numbers():
 )  # fmt: skip
 def test_the_reading_says_how_strong_a_correlation_is(rho, words):
     # A rho of 0.06 once read "M agrees with R_global's ranking".
-    assert rt._direction(rho) == words
+    assert table1._direction(rho) == words
 
 
 def _overlaps(a, b):
@@ -462,8 +465,8 @@ def test_figures_keep_labels_legends_and_titles_clear():
     summary = xr.load_dataset(paper / "table1.nc")
     learn = xr.load_dataset(paper / "learning_curves.nc")
     figures = {
-        "mi_vs_rglobal": rt.control_figure(summary),
-        "learning_curves": rt.learning_figure(learn),
+        "mi_vs_rglobal": table1.control_figure(summary),
+        "learning_curves": table1.learning_figure(learn),
         "world": draw_domain.world_figure(),
         "frames": draw_domain.frames_figure(),
     }
@@ -536,7 +539,7 @@ def test_world_v2_units_are_keyed_apart_and_v1_units_keep_their_keys():
     from infocontrol.results import config_key
 
     assert {config_key(u) for u in v1}.isdisjoint(config_key(u) for u in v2)
-    assert rt.make_env(v2[0], "world", "mediated").world == "v2"
-    assert rt.make_env(v1[0], "world", "mediated").world == "v1"
+    assert units.make_env(v2[0], "world", "mediated").world == "v2"
+    assert units.make_env(v1[0], "world", "mediated").world == "v1"
     with pytest.raises(ValueError, match="world"):
         rt.make_config("smoke", world="v3")
