@@ -96,7 +96,8 @@ def unit_seed(root: int, *key: int) -> np.random.SeedSequence:
     True
     """
     root = check_int(root, "root", low=0, owner="unit_seed")
-    return np.random.SeedSequence(root, spawn_key=tuple(check_int(k, "key", low=0) for k in key))
+    key = tuple(check_int(k, "key", low=0, owner="unit_seed") for k in key)
+    return np.random.SeedSequence(root, spawn_key=key)
 
 
 def grid(kind: str, axes: dict, **fixed) -> list[dict]:
@@ -306,6 +307,8 @@ def run_study(
 
     Raises
     ------
+    TypeError
+        ``fn`` or ``select`` is not callable, or a unit is not a dict.
     infocontrol.results.StoreWriteError
         ``out`` cannot be written (checked before any unit runs), or a save failed mid-run (the
         just-computed unit is kept in a temporary store named in the message).
@@ -333,11 +336,27 @@ def run_study(
     """
     from infocontrol._longrun import RunLog
     from infocontrol._parallel import RunReport, run_units
-    from infocontrol.results import UnitStore
+    from infocontrol.results import StoreWriteError, UnitStore, unwritable_reason
 
+    owner = "run_study"
+    if not callable(fn):
+        raise TypeError(f"The 'fn' parameter of {owner} must be callable. Got {fn!r} instead.")
+    if select is not None and not callable(select):
+        raise TypeError(f"The 'select' parameter of {owner} must be callable or None.")
     units = list(units)
+    bad = next((u for u in units if not isinstance(u, dict)), None)
+    if bad is not None:
+        raise TypeError(
+            f"The 'units' parameter of {owner} must be a sequence of dicts (JSON-like unit "
+            f"configurations). Got an element {bad!r} of type {type(bad).__name__} instead."
+        )
+    if n_jobs is not None:
+        n_jobs = check_int(n_jobs, "n_jobs", low=1, owner=owner)
     _ship_by_value(fn)
     out = Path(out)
+    reason = unwritable_reason(out)  # before UnitStore makes any directory
+    if reason:
+        raise StoreWriteError(f"The 'out' directory of {owner} {out} {reason}.")
     store = UnitStore(out / "units")
     store.check_writable("out")
     store.clean_temporary()
@@ -410,6 +429,11 @@ def combine(datasets, *, order: dict | None = None, attrs: dict | None = None) -
     -------
     xarray.Dataset
 
+    Raises
+    ------
+    ValueError
+        No datasets.
+
     Examples
     --------
     >>> import xarray as xr
@@ -419,7 +443,10 @@ def combine(datasets, *, order: dict | None = None, attrs: dict | None = None) -
     >>> combine(parts, order={"item": ["b", "a"]})["m"].values.tolist()
     [[3.0, 4.0], [1.0, 2.0]]
     """
-    ds = xr.combine_by_coords(list(datasets), data_vars="all", combine_attrs="drop")
+    datasets = list(datasets)
+    if not datasets:
+        raise ValueError("The 'datasets' parameter of combine must hold at least one dataset.")
+    ds = xr.combine_by_coords(datasets, data_vars="all", combine_attrs="drop")
     if "run" in ds.dims:
         ds = ds.sortby("run")
     if order:
@@ -432,14 +459,34 @@ def combine(datasets, *, order: dict | None = None, attrs: dict | None = None) -
 # Summaries and rank statistics
 # --------------------------------------------------------------------------------------------
 def sem(da: xr.DataArray, dim: str = "run") -> xr.DataArray:
-    """Standard error of the mean over ``dim`` (ddof 1; NaN with a single run)."""
+    """Standard error of the mean over ``dim`` (ddof 1; NaN with a single run).
+
+    Examples
+    --------
+    >>> import xarray as xr
+    >>> from infocontrol.study import sem
+    >>> float(sem(xr.DataArray([1.0, 2.0, 3.0, 4.0], dims="run")))
+    0.6454972243679028
+    """
+    if dim not in da.dims:
+        raise ValueError(f"The 'dim' parameter of sem must be one of {da.dims}. Got {dim!r}.")
     n = da.sizes[dim]
     return da.std(dim, ddof=1) / np.sqrt(n) if n > 1 else da.mean(dim) * np.nan
 
 
 def ranks(values) -> np.ndarray:
-    """Ranks with 1 = largest (ties broken by position, stably)."""
-    order = np.argsort(-np.asarray(values), kind="stable")
+    """Ranks with 1 = largest (ties broken by position, stably).
+
+    Examples
+    --------
+    >>> from infocontrol.study import ranks
+    >>> ranks([0.5, 2.0, 0.5, 1.0]).tolist()
+    [3, 1, 4, 2]
+    """
+    values = np.asarray(values)
+    if values.ndim != 1:
+        raise ValueError(f"The 'values' parameter of ranks must be 1-D. Got shape {values.shape}.")
+    order = np.argsort(-values, kind="stable")
     out = np.empty(len(values), dtype=np.int64)
     out[order] = np.arange(1, len(values) + 1)
     return out

@@ -58,7 +58,11 @@ def main(argv=None) -> int:
     units = units[args.first : stop]
     bad = 0
     for unit in units:
-        name = " ".join(str(unit.get(k)) for k in ("kind", "frame", "scenario", "run") if k in unit)
+        name = " ".join(
+            str(unit.get(k))
+            for k in ("kind", "frame", "scenario", "representation", "run")
+            if k in unit
+        )
         status = store.check(unit)  # the stored bytes against their digest
         if status != "ok":
             print(f"{name}: {'not stored' if status == 'missing' else status}", flush=True)

@@ -543,3 +543,27 @@ def test_world_v2_units_are_keyed_apart_and_v1_units_keep_their_keys():
     assert units.make_env(v1[0], "world", "mediated").world == "v1"
     with pytest.raises(ValueError, match="world"):
         rt.make_config("smoke", world="v3")
+
+
+def test_verify_units_checks_a_results_directory_of_another_world(tmp_path, capsys):
+    sys.path.insert(0, str(ROOT / "paper"))
+    import verify_units
+
+    from infocontrol.results import UnitStore
+
+    results = tmp_path / "smoke-v2"  # named like make_paper's directories: world v2, smoke scale
+    grid = rt.build_units(rt.results_config(results))
+    assert all(u["world"] == "v2" for u in grid) and len(grid) == len(
+        rt.build_units(rt.make_config("smoke", world="v2"))
+    )
+    first_mi, first_learn = grid[0], next(u for u in grid if u["kind"] == "learn")
+    store = UnitStore(results / "units")
+    for unit in (first_mi, first_learn):
+        store.save(unit, units.run_unit(unit))
+    for kind in ("mi", "learn"):
+        assert verify_units.main(["--results", str(results), "--kind", kind, "--count", "1"]) == 0
+        assert "1 of 1 units identical" in capsys.readouterr().out
+    # The same units read as world v1 (a directory named "smoke") are not there.
+    (tmp_path / "smoke").symlink_to(results)
+    assert verify_units.main(["--results", str(tmp_path / "smoke"), "--count", "1"]) == 1
+    assert "not stored" in capsys.readouterr().out
