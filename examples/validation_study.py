@@ -1,0 +1,376 @@
+"""Does control information predict learning? The pre-registered validation study (issue 14).
+
+For every action set of four domains (the mediated-interaction world's frames, Mountain Car's
+and Acrobot's force/torque tables, a gridworld's move sets; 49 in all), fixed in advance in
+``paper/study/protocol.json`` (the pre-registration ``paper/study/preregistration.md``):
+
+1. **Predictors.** Uniformly random walks give (s, a, s') tuples; from each walk: M by the kNN
+   estimator (no cells), M on Voronoi cells by the Grassberger, plug-in and shuffle-corrected
+   plug-in estimators, one-step empowerment on the same cells, and two naive baselines (log of
+   the number of distinct actions, the mean standardised displacement).
+2. **Learning.** epsilon-greedy Q(lambda) with the domain's fixed features and settings; the
+   learning metric is the area under the greedy-evaluation curve.
+3. **Analysis** (``paper/make_study.py``): per domain, Spearman and Kendall between each
+   predictor and learning, bootstrap intervals over runs, permutation p-values; pooled over
+   domains, the mean within-domain Spearman with a stratified permutation test.
+
+Every unit (one walk, or one learning run) is seeded from ``SeedSequence(root_seed)`` along
+(kind, domain, run), stored in ``--out``/units as soon as it finishes, and reused when the same
+command runs again (resume after an interruption). Runs on the study engine
+(:mod:`infocontrol.study`), locally or on Dask.
+
+    python examples/validation_study.py --scale smoke                # seconds (the tests')
+    python examples/validation_study.py --scale quick --jobs 2       # < 15 min
+    python examples/validation_study.py --scale full --jobs 2 --out paper/results/study
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import math
+import sys
+import time
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run from a source checkout without installing
+    sys.path.insert(0, str(ROOT))
+
+import infocontrol as ic  # noqa: E402
+from infocontrol import study  # noqa: E402
+from infocontrol.learning import RBF, FixedSparse, QLambda, TileCoding, run_learning  # noqa: E402
+
+PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
+# Bump when a change to the code changes results, so stored units of older code are not reused.
+RESULTS_VERSION = 1
+# The learner's fields that a scale changes (the rest are its hyper-parameters).
+LEARN_SCALED = ("representation", "representations", "total_steps", "n_checkpoints",
+                "eval_episodes")  # fmt: skip
+MI, LEARN = 0, 1  # first element of every unit's spawn key (the analysis uses 2)
+PREDICTORS = ("knn", "grassberger", "plugin", "plugin+shuffle", "empowerment",
+              "log_actions", "displacement")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Scale:
+    """How much of the protocol to run. ``full`` is the protocol itself."""
+
+    mi_runs: int
+    learn_runs: int
+    walk_fraction: float  # of each domain's random-walk length (cells shrink with it)
+    steps_fraction: float  # of each domain's learning steps
+    eval_episodes: int | None  # None: the protocol's
+    n_checkpoints: int | None
+    action_sets: int | None  # the first k action sets of each domain; None: all
+
+
+SCALES = {
+    "smoke": Scale(2, 2, 0.01, 0.01, 2, 2, 3),
+    "quick": Scale(2, 2, 0.1, 0.1, 5, 10, None),
+    "full": Scale(10, 10, 1.0, 1.0, None, None, None),
+}
+
+
+@dataclass
+class Settings:
+    """Execution settings of one invocation (never part of a unit's key)."""
+
+    out: str = ""
+    """Directory of the finished units and the assembled netCDF files (default per scale:
+    results/study-<scale>; the committed full run is paper/results/study)."""
+    domains: tuple = ()
+    """Run only these domains of the protocol (default: all)."""
+    only: str = ""
+    """Run only one kind of unit ('mi' or 'learn'); the assembly waits for both."""
+    jobs: int = 0
+    """Local worker processes (0: all cores; 1: in this process)."""
+    dask: str = ""
+    """Address of a Dask scheduler (tcp://host:8786) to run the units on."""
+    dask_local: int = 0
+    """Start a local Dask cluster with this many single-threaded workers."""
+    progress: bool = True
+    """Progress bar over the units."""
+
+
+# --------------------------------------------------------------------------------------------
+# Units: each depends on its configuration alone.
+# --------------------------------------------------------------------------------------------
+def make_env(unit: dict):
+    """The environment of one action set, from the protocol's description of the domain."""
+    module, _, name = unit["env"].rpartition(".")
+    factory = getattr(importlib.import_module(module), name)
+    spec = unit["action_set_spec"]
+    kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in unit["env_kwargs"].items()}
+    if isinstance(spec, list):  # a frame: the salient points (origin, x[, y])
+        from domains.mediated import FRAMES, Frame
+
+        frame = FRAMES.get(unit["action_set"]) or Frame(*spec, name=unit["action_set"])
+        return factory(**{unit["action_set_parameter"]: frame}, **kwargs)
+    spec = {k: tuple(v) if isinstance(v, list) else v for k, v in spec.items()}
+    if unit["domain"] in ("mountain_car", "acrobot"):
+        spec["name"] = unit["action_set"]
+    return factory(**spec, **kwargs)
+
+
+def distinct_actions(env) -> int:
+    """Distinct base actions of the set: a repeated force or move adds no control."""
+    env = getattr(env, "unwrapped_action_set", env)
+    for attribute in ("actions", "moves"):  # ParameterActionSet's values, GridWorldEnv's moves
+        values = getattr(env, attribute, None)
+        if values is not None:
+            return len({tuple(np.ravel(v)) for v in values})
+    return int(env.action_space.n)  # e.g. the mediated world: rest and 16 distinct pushes
+
+
+def displacement(tr: ic.Transitions) -> float:
+    """Mean standardised step length ||(s' - s) / sd(s)||, episode ends excluded."""
+    keep = ~(tr.terminated | tr.truncated)
+    sd = tr.observations.std(axis=0)
+    cols = sd > 0  # a constant column moves nothing
+    step = (tr.next_observations[keep][:, cols] - tr.observations[keep][:, cols]) / sd[cols]
+    return float(np.linalg.norm(step, axis=1).mean())
+
+
+def mi_unit(unit: dict) -> xr.Dataset:
+    """Every predictor of one action set from one uniformly random walk."""
+    t0 = time.perf_counter()
+    walk_seed, cells_seed, est_seed, knn_seed = study.unit_seed(
+        unit["seed"], MI, unit["domain_index"], unit["run"]
+    ).spawn(4)
+    env = make_env(unit)
+    tr = ic.random_walk(env, unit["n_transitions"], rng=walk_seed, progress=False)
+    categorical = unit["categorical"] or None
+    values = {
+        "knn": ic.knn_control_information(
+            tr.observations, tr.actions, tr.next_observations, k=unit["k"],
+            categorical=categorical, rng=knn_seed,
+        ).expected,
+        "log_actions": math.log(distinct_actions(env)),
+        "displacement": displacement(tr),
+    }  # fmt: skip
+    disc = ic.VoronoiDiscretizer(unit["n_cells"], categorical=categorical, rng=cells_seed)
+    # The cells cover every visited state, terminal ones too (a gridworld's goal is never a
+    # source state, only a next state: without it there would be one cell too many).
+    disc.fit(np.vstack([tr.observations, tr.next_observations[tr.terminated]]))
+    s, s_next = disc.predict(tr.observations), disc.predict(tr.next_observations)
+    shape = dict(n_states=unit["n_cells"], n_actions=tr.n_actions)
+    seeds = est_seed.spawn(4)
+    for k, (name, estimator, correction) in enumerate(
+        [("grassberger", "grassberger", None), ("plugin", "plugin", None),
+         ("plugin+shuffle", "plugin", "shuffle")]
+    ):  # fmt: skip
+        ci = ic.control_information(
+            s,
+            tr.actions,
+            s_next,
+            estimator=estimator,
+            correction=correction,
+            rng=seeds[k],
+            **shape,
+        )
+        values[name] = ci.expected
+    values["empowerment"] = ic.empowerment(s, tr.actions, s_next, rng=seeds[3], **shape).expected
+    exact = np.nan
+    if hasattr(env, "exact_control_information"):  # the gridworld: M is known
+        exact = env.exact_control_information()
+    names = list(PREDICTORS)
+    ds = xr.Dataset(
+        {
+            "predictor_value": (("predictor",), [values[p] for p in names], {"units": "nats"}),
+            "exact_control_information": ((), exact, {"units": "nats"}),
+            "mean_samples_per_state_action": ((), ci.mean_samples_per_state_action),
+            "seconds": ((), time.perf_counter() - t0, {"units": "s"}),
+        },
+        coords={"predictor": names},
+    )
+    return ds.expand_dims(action_set=[unit["key"]], run=[unit["run"]])
+
+
+def make_representation(spec: dict, env, categorical, rng):
+    """The features of the protocol's learner, over the environment's observation box."""
+    (kind, kw), = spec.items()  # fmt: skip
+    low, high = env.observation_space.low, env.observation_space.high
+    if kind == "rbf":
+        return RBF(low, high, n_centers=kw["n_centers"], resolution=tuple(kw["resolution"]),
+                   categorical=categorical, rng=rng)  # fmt: skip
+    if kind == "fsr":
+        return FixedSparse(low, high, bins=kw["bins"], categorical=categorical)
+    if kind == "tile_coding":
+        return TileCoding(low, high, **kw)
+    raise ValueError(f"Unknown representation {kind!r} in the protocol.")
+
+
+def learning_unit(unit: dict) -> xr.Dataset:
+    """One learning run of one action set (one representation): the greedy-evaluation curve."""
+    t0 = time.perf_counter()
+    # The representation is not in the key: run r of both representations shares its numbers.
+    rep_seed, agent_seed, env_seed = study.unit_seed(
+        unit["seed"], LEARN, unit["domain_index"], unit["run"]
+    ).spawn(3)
+    learner = unit["learner"]
+    env = make_env(unit)
+    rep = make_representation(unit["representation"], env, unit["categorical"] or None, rep_seed)
+    step_size = learner["step_size"]
+    agent = QLambda(
+        rep, env.action_space.n, lam=learner["lam"], gamma=learner["gamma"],
+        epsilon=learner["epsilon"], step_size=step_size, traces=unit["traces"],
+        watkins=unit["watkins"], rng=agent_seed,
+        **({"a0": learner["a0"], "boyan_n0": learner["boyan_n0"]} if step_size == "boyan" else {}),
+    )  # fmt: skip
+    ds = run_learning(
+        lambda: make_env(unit), agent, total_steps=unit["total_steps"],
+        n_checkpoints=unit["n_checkpoints"], eval_episodes=unit["eval_episodes"],
+        rng=env_seed, progress=False,
+    )  # fmt: skip
+    ds = ds[["mean_return", "mean_episode_length"]]
+    ds["seconds"] = ((), time.perf_counter() - t0, {"units": "s"})
+    ds.attrs = {}
+    (rep_name,) = unit["representation"]
+    return ds.expand_dims(action_set=[unit["key"]], representation=[rep_name], run=[unit["run"]])
+
+
+def run_unit(unit: dict) -> xr.Dataset:
+    return mi_unit(unit) if unit["kind"] == "mi" else learning_unit(unit)
+
+
+# --------------------------------------------------------------------------------------------
+# The grid, from the protocol and the scale
+# --------------------------------------------------------------------------------------------
+def load_protocol(path=PROTOCOL) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def build_units(protocol: dict, scale: Scale, domains=()) -> list[dict]:
+    """MI units, then learning units, of every selected domain. A unit holds exactly what
+    determines its result: it is reused after a restart only if none of it changed."""
+    units = []
+    for d_index, (domain, spec) in enumerate(protocol["domains"].items()):
+        if domains and domain not in domains:
+            continue
+        names = list(spec["action_sets"])[: scale.action_sets]
+        learner = spec["learner"]
+        base = {
+            "results_version": RESULTS_VERSION,
+            "seed": protocol["root_seed"],
+            "domain": domain,
+            "domain_index": d_index,  # position in the protocol: fixed, whatever is selected
+            "env": spec["env"],
+            "env_kwargs": spec["env_kwargs"],
+            "action_set_parameter": spec.get("action_set_parameter", ""),
+            "categorical": spec["walk"]["categorical"],
+        }
+        n = max(100, round(spec["walk"]["n_transitions"] * scale.walk_fraction))
+        samples_per_cell = spec["walk"]["n_transitions"] / spec["walk"]["n_cells"]
+        mi_fields = {"n_transitions": n, "n_cells": max(2, round(n / samples_per_cell)),
+                     "k": protocol["predictors"]["knn"]["k"]}  # fmt: skip
+        reps = learner.get("representations") or learner["representation"]
+        learn_fields = {
+            "learner": {k: v for k, v in learner.items() if k not in LEARN_SCALED},
+            "traces": protocol["learner_common"]["traces"],
+            "watkins": protocol["learner_common"]["watkins"],
+            "total_steps": max(100, round(learner["total_steps"] * scale.steps_fraction)),
+            "n_checkpoints": scale.n_checkpoints or learner["n_checkpoints"],
+            "eval_episodes": scale.eval_episodes or learner["eval_episodes"],
+        }
+        for name in names:
+            item = {**base, "action_set": name, "key": f"{domain}/{name}",
+                    "action_set_spec": spec["action_sets"][name]}  # fmt: skip
+            units += study.grid("mi", {"run": range(scale.mi_runs)}, **item, **mi_fields)
+            for rep_name, rep in reps.items():
+                units += study.grid(
+                    "learn", {"run": range(scale.learn_runs)}, **item, **learn_fields,
+                    representation={rep_name: rep},
+                )  # fmt: skip
+    return sorted(units, key=lambda u: u["kind"] != "mi")  # MI first: quick to finish
+
+
+def assemble(protocol: dict, units: list[dict], results: list) -> tuple[xr.Dataset, xr.Dataset]:
+    """Predictors over (action_set, run, predictor); learning over (action_set, representation,
+    run, checkpoint); both with the action set's ``domain`` as a coordinate."""
+    keys = list(dict.fromkeys(u["key"] for u in units))
+    domain = [k.split("/")[0] for k in keys]
+    attrs = {"protocol": json.dumps(protocol), "results_version": RESULTS_VERSION,
+             "infocontrol_version": ic.__version__}  # fmt: skip
+    parts = {kind: [r for u, r in zip(units, results, strict=True) if u["kind"] == kind]
+             for kind in ("mi", "learn")}  # fmt: skip
+    pred = study.combine(parts["mi"], order={"action_set": keys}, attrs=attrs)
+    learn = study.combine(parts["learn"], order={"action_set": keys}, attrs=attrs)
+    return (pred.assign_coords(domain=("action_set", domain)),
+            learn.assign_coords(domain=("action_set", domain)))  # fmt: skip
+
+
+def learning_metric(learn: xr.Dataset) -> xr.DataArray:
+    """Area under the greedy-evaluation curve: the mean return summed over the checkpoints
+    after step 0 (and over representations, where a domain has two), per action set and run."""
+    after_start = learn["mean_return"].isel(checkpoint=slice(1, None))
+    return after_start.sum(("checkpoint", "representation"), min_count=1)
+
+
+# --------------------------------------------------------------------------------------------
+# Running
+# --------------------------------------------------------------------------------------------
+def run(scale_name: str, settings: Settings, *, protocol_path=PROTOCOL) -> dict:
+    """Run (or resume) the study at ``scale_name``; write the assembled netCDF files."""
+    protocol = load_protocol(protocol_path)
+    out = Path(settings.out or f"results/study-{scale_name}")
+    units = build_units(protocol, SCALES[scale_name], settings.domains)
+    where = dict(jobs=settings.jobs or None, dask=settings.dask, dask_local=settings.dask_local)
+    log = {"scale": scale_name, "only": settings.only, "executor": study.executor_name(**where)}
+    with ExitStack() as stack:
+        executor = study.make_executor(stack, **where)
+        done = study.run_study(
+            run_unit, units, out, executor=executor, n_jobs=settings.jobs or None,
+            select=(lambda u: u["kind"] == settings.only) if settings.only else None,
+            progress=settings.progress, log=log,
+        )  # fmt: skip
+    summary = dict(units=len(units), computed=done.computed, reused=done.reused,
+                   wall_time=done.wall_time, missing=done.missing, out=out)  # fmt: skip
+    if not done.complete:
+        return summary
+    predictors, learning = assemble(protocol, units, done.results)
+    predictors.to_netcdf(out / "predictors.nc")
+    learning.to_netcdf(out / "learning.nc")
+    return {**summary, "predictors": predictors, "learning": learning}
+
+
+def parse_args(argv=None) -> tuple[str, Settings]:
+    parser = study.config_parser(
+        Settings, scales=tuple(SCALES), default_scale="quick", prog=Path(__file__).name,
+        description=__doc__.split("\n\n")[0],
+        choices={"only": ("", "mi", "learn"), "domains": tuple(load_protocol()["domains"])},
+    )  # fmt: skip
+    args = vars(parser.parse_args(argv))
+    scale = args.pop("scale")
+    if args.get("jobs") is not None and args["jobs"] < 0:
+        parser.error(f"argument --jobs: must be >= 0; got {args['jobs']}")
+    fields = {k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None}
+    return scale, Settings(**fields)
+
+
+def main(argv=None) -> int:
+    scale, settings = parse_args(argv)
+    try:
+        res = run(scale, settings)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: recorded in runs.jsonl
+        sigterm = "SIGTERM" in str(exc)
+        print(f"{'terminated (SIGTERM)' if sigterm else 'interrupted'}; finished units are kept: "
+              "run the same command to resume.", file=sys.stderr)  # fmt: skip
+        return 143 if sigterm else 130
+    did = f"{res['computed']} computed, {res['reused']} reused, {res['wall_time']:.0f} s wall"
+    if res["missing"]:
+        print(f"{res['units'] - res['missing']} of {res['units']} units done ({did}); "
+              "run again to finish.")  # fmt: skip
+        return 0
+    print(f"{res['units']} units ({did}). Outputs in {res['out']}/: predictors.nc, learning.nc; "
+          f"tables: python paper/make_study.py --results {res['out']}")  # fmt: skip
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

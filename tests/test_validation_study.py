@@ -1,0 +1,201 @@
+"""The validation study (examples/validation_study.py, paper/make_study.py) and its protocol."""
+
+import importlib.util
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+ROOT = Path(__file__).resolve().parents[1]
+PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
+PREREGISTRATION_COMMIT = "9be83ff"  # the commit that fixed the protocol before any result
+
+
+def _load(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+vs = _load("validation_study", ROOT / "examples" / "validation_study.py")
+sys.path.insert(0, str(ROOT / "paper"))
+import make_study  # noqa: E402
+
+SMOKE = vs.SCALES["smoke"]
+
+
+def _numbers(ds):
+    return ds.drop_vars([v for v in ds.data_vars if v == "seconds"])
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study-smoke")
+    res = vs.run("smoke", vs.Settings(out=str(out), jobs=1, progress=False))
+    return out, res
+
+
+def test_the_protocol_is_the_preregistered_one():
+    """Nothing in the protocol may change after the first result (the pre-registration)."""
+    try:
+        committed = subprocess.run(
+            ["git", "show", f"{PREREGISTRATION_COMMIT}:paper/study/protocol.json"],
+            cwd=ROOT, capture_output=True, text=True, check=True,
+        ).stdout  # fmt: skip
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout with history")
+    assert json.loads(committed) == json.loads(PROTOCOL.read_text())
+
+
+def test_the_protocol_has_49_action_sets_and_each_builds_its_environment():
+    protocol = vs.load_protocol()
+    units = vs.build_units(protocol, vs.SCALES["full"])
+    mi = [u for u in units if u["kind"] == "mi" and u["run"] == 0]
+    assert len(mi) == 49
+    counts = {d: sum(u["domain"] == d for u in mi) for d in protocol["domains"]}
+    assert counts == {"mediated": 22, "mountain_car": 9, "acrobot": 10, "gridworld": 8}
+    for u in mi:
+        env = vs.make_env(u)
+        expected = 17 if u["domain"] == "mediated" else None
+        if expected:
+            assert env.action_space.n == expected
+        env.reset(seed=0)
+        env.step(0)
+    # The full scale is the protocol: 10 MI runs, 10 learning runs (x2 representations).
+    assert sum(u["kind"] == "mi" for u in units) == 490
+    assert sum(u["kind"] == "learn" for u in units) == 10 * (22 * 2 + 9 + 10 + 8)
+
+
+def test_the_papers_frames_are_the_named_frames():
+    from domains.mediated import FRAMES, Frame
+
+    spec = vs.load_protocol()["domains"]["mediated"]["action_sets"]
+    for name, frame in FRAMES.items():
+        assert Frame(*spec[name]) == frame
+
+
+def test_full_scale_units_follow_the_protocol():
+    protocol = vs.load_protocol()
+    units = vs.build_units(protocol, vs.SCALES["full"])
+    mc = next(u for u in units if u["domain"] == "mountain_car" and u["kind"] == "learn")
+    assert mc["total_steps"] == 100_000 and mc["eval_episodes"] == 10
+    assert mc["n_checkpoints"] == 20 and mc["learner"]["step_size"] == 0.0625
+    med = next(u for u in units if u["domain"] == "mediated" and u["kind"] == "mi")
+    assert (med["n_transitions"], med["n_cells"]) == (200_000, 10_000)
+    assert med["env_kwargs"]["world"] == "v2" and med["env_kwargs"]["scenario"] == "mixed"
+    grid = next(u for u in units if u["domain"] == "gridworld" and u["kind"] == "mi")
+    assert (grid["n_transitions"], grid["n_cells"]) == (2000, 100)
+
+
+def test_seeds_are_shared_by_the_action_sets_of_a_run_and_fixed_by_position():
+    """Run r of every action set of a domain uses the same numbers (common random numbers),
+    and a unit's seed does not depend on which domains are selected."""
+    protocol = vs.load_protocol()
+    only = vs.build_units(protocol, SMOKE, domains=("acrobot",))
+    every = vs.build_units(protocol, SMOKE)
+    assert all(u in every for u in only)
+    assert {u["domain_index"] for u in only} == {2}
+
+
+def test_distinct_actions_and_displacement():
+    protocol = vs.load_protocol()
+    units = {u["key"]: u for u in vs.build_units(protocol, vs.SCALES["full"]) if u["run"] == 0}
+    n = {k: vs.distinct_actions(vs.make_env(u)) for k, u in units.items()}
+    assert n["mountain_car/redundant"] == 3 and n["mountain_car/idle_heavy"] == 3
+    assert n["acrobot/bang_bang"] == 2 and n["gridworld/8+stay"] == 9
+    assert n["mediated/world"] == 17
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((50, 3))
+    nxt = obs + 0.1
+    ends = np.zeros(50, bool)
+    tr = type("T", (), dict(observations=obs, next_observations=nxt, terminated=ends,
+                            truncated=ends))  # fmt: skip
+    expected = np.mean([np.linalg.norm(0.1 / obs.std(axis=0)) for _ in range(50)])
+    assert vs.displacement(tr) == pytest.approx(expected)
+
+
+def test_the_gridworld_learner_is_tabular():
+    from infocontrol.testing import GridWorldEnv
+
+    protocol = vs.load_protocol()
+    unit = next(u for u in vs.build_units(protocol, SMOKE) if u["domain"] == "gridworld"
+                and u["kind"] == "learn")  # fmt: skip
+    env = GridWorldEnv(size=10, goal=(9, 9))
+    rep = vs.make_representation(unit["representation"], env, None, 0)
+    features = {tuple(np.flatnonzero(rep.transform(x))) for x in env.positions}
+    assert len(features) == 100
+
+
+def test_smoke_run_writes_every_predictor_and_learning_curve(smoke):
+    out, res = smoke
+    pred, learn = res["predictors"], res["learning"]
+    assert pred.sizes["action_set"] == 12 and pred.sizes["run"] == 2
+    assert list(pred["predictor"].values) == list(vs.PREDICTORS)
+    assert np.isfinite(pred["predictor_value"]).all()
+    grid = pred["domain"].values == "gridworld"
+    assert np.isfinite(pred["exact_control_information"].isel(action_set=grid)).all()
+    assert np.isnan(pred["exact_control_information"].isel(action_set=~grid)).all()
+    np.testing.assert_allclose(
+        pred["predictor_value"].sel(predictor="log_actions").isel(action_set=~grid).values[:3],
+        math.log(17),
+    )
+    metric = vs.learning_metric(learn)
+    assert np.isfinite(metric).all()
+    mediated = learn["domain"].values == "mediated"
+    assert set(learn["representation"].values) == {"rbf", "fsr", "tile_coding"}
+    after = learn["mean_return"].isel(action_set=mediated, checkpoint=slice(1, None))
+    np.testing.assert_allclose(
+        metric.isel(action_set=mediated).values,
+        after.sum(("checkpoint", "representation")).values,
+    )
+    assert (out / "predictors.nc").exists() and (out / "runs.jsonl").exists()
+
+
+def test_a_second_run_reuses_every_unit(smoke):
+    out, res = smoke
+    again = vs.run("smoke", vs.Settings(out=str(out), jobs=1, progress=False))
+    assert again["computed"] == 0 and again["reused"] == res["units"]
+    xr.testing.assert_identical(_numbers(again["predictors"]), _numbers(res["predictors"]))
+
+
+def test_a_process_pool_gives_the_serial_results(smoke, tmp_path):
+    out, res = smoke
+    pooled = vs.run("smoke", vs.Settings(out=str(tmp_path), jobs=2, progress=False,
+                                         domains=("gridworld", "mountain_car")))  # fmt: skip
+    assert pooled["missing"] == 0
+    keys = pooled["predictors"]["action_set"].values
+    xr.testing.assert_identical(
+        _numbers(pooled["predictors"]),
+        _numbers(res["predictors"].sel(action_set=keys)).assign_attrs(pooled["predictors"].attrs),
+    )
+
+
+def test_make_study_tables_are_deterministic(smoke):
+    out, _ = smoke
+    assert make_study.main(["--results", str(out), "--no-figures"]) == 0
+    first = (out / "study.md").read_text()
+    assert make_study.main(["--results", str(out)]) == 0
+    assert (out / "study.md").read_text() == first
+    for heading in ("H1 and H3", "H2: per domain", "Every predictor", "Per action set"):
+        assert heading in first
+    assert (out / "study_summary.png").exists() and (out / "study_gridworld.png").exists()
+    analysis = xr.load_dataset(out / "analysis.nc")
+    assert set(analysis["domain"].values) == {"mediated", "mountain_car", "acrobot", "gridworld"}
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--scale", "bogus"], ["--jobs", "-1"], ["--domains", "atlantis"], ["--only", "both"]],
+)
+def test_bad_arguments_are_usage_errors(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        vs.parse_args(argv)
+    assert exc.value.code == 2
+    assert "error" in capsys.readouterr().err
