@@ -334,8 +334,9 @@ def run(scale_name: str, settings: Settings, *, protocol_path=PROTOCOL) -> dict:
     if not done.complete:
         return summary
     predictors, learning = assemble(protocol, units, done.results)
-    predictors.to_netcdf(out / "predictors.nc")
-    learning.to_netcdf(out / "learning.nc")
+    if not settings.domains:  # the assembled files hold the whole study, never a part of it
+        predictors.to_netcdf(out / "predictors.nc")
+        learning.to_netcdf(out / "learning.nc")
     return {**summary, "predictors": predictors, "learning": learning}
 
 
@@ -367,7 +368,8 @@ def main(argv=None) -> int:
         print(f"{res['units'] - res['missing']} of {res['units']} units done ({did}); "
               "run again to finish.")  # fmt: skip
         return 0
-    print(f"{res['units']} units ({did}). Outputs in {res['out']}/: predictors.nc, learning.nc; "
+    files = "units/" if settings.domains else "predictors.nc, learning.nc"
+    print(f"{res['units']} units ({did}). Outputs in {res['out']}/: {files}; "
           f"tables: python paper/make_study.py --results {res['out']}")  # fmt: skip
     return 0
 
