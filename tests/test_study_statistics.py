@@ -139,9 +139,11 @@ def test_pooled_mean_is_the_equal_weight_mean_and_permutes_within_domains():
     # The stratified null's exact distribution for these sizes by Monte Carlo of its own:
     # rho of each domain under independent within-domain shuffles.
     ref_rng = np.random.default_rng(99)
-    null = np.mean(
-        [[stats.spearmanr(x.mean(1), ref_rng.permutation(y.mean(1))).statistic for x, y in doms]
-         for _ in range(4000)], axis=1)  # fmt: skip
+    null = 0.0
+    for x, y in doms:
+        rx, ry = stats.rankdata(x.mean(1)), stats.rankdata(y.mean(1))
+        shuffled = ry[np.argsort(ref_rng.random((4000, len(ry))), axis=1)]
+        null = null + np.array([np.corrcoef(rx, row)[0, 1] for row in shuffled]) / len(doms)
     assert res.p_greater == pytest.approx(np.mean(null >= res.mean - 1e-12), abs=0.03)
 
 
