@@ -110,7 +110,19 @@ def analyse(protocol, pred, learn) -> dict:
             delta = delta[np.isfinite(delta)]
             diffs[name] = (base.mean - pooled[name][0].mean,
                            tuple(np.quantile(delta, [0.025, 0.975])), defined)  # fmt: skip
-    return dict(domains=domains, names=names, per=per, primary=primary, holm=holm,
+    # Which predictor ranks best per domain, and is it separated from the runner-up? (paired:
+    # a domain's predictors share their bootstrap seed, so their replicates resample alike)
+    winners = {}
+    for d in domains:
+        ranked = sorted((n for n in names[:-1] if per.get((d, n)) is not None),
+                        key=lambda n: -per[d, n].spearman)  # fmt: skip
+        if len(ranked) >= 2:
+            best, second = per[d, ranked[0]], per[d, ranked[1]]
+            delta = best.bootstrap - second.bootstrap
+            delta = delta[np.isfinite(delta)]
+            ci = tuple(np.quantile(delta, [0.025, 0.975])) if delta.size else (np.nan, np.nan)
+            winners[d] = (ranked[0], ranked[1], best.spearman - second.spearman, ci)
+    return dict(domains=domains, names=names, per=per, primary=primary, holm=holm, winners=winners,
                 pooled=pooled, diffs=diffs, metric=metric)  # fmt: skip
 
 
@@ -175,6 +187,17 @@ def tables(protocol, pred, res, missing, command) -> str:
             if name == "primary" else f"`{name}`"  # fmt: skip
         lines.append(f"| {label} | {len(doms)} | {_f(pl.mean)} {_ci(pl.ci)} | {_p(pl.p_greater)} "
                      f"| {diff} | {verdict} |")  # fmt: skip
+    h1, alpha = res["pooled"]["primary"][0], protocol["analysis"]["alpha"]
+    verdict = "supported" if h1.p_greater < alpha else "not supported"
+    lines += ["", f"H1 (the primary's pooled mean rho > 0, one-sided, alpha {alpha}): "
+              f"**{verdict}** (mean rho {_f(h1.mean)}, p = {_p(h1.p_greater)})."]  # fmt: skip
+    lines += ["", "**Best predictor per domain** (highest rho; its difference to the runner-up "
+              "with a paired bootstrap 95% interval)", "",
+              "| domain | best | runner-up | difference [95% CI] | verdict |",
+              "|---|---|---|---|---|"]  # fmt: skip
+    for d, (best, second, diff, ci) in res["winners"].items():
+        verdict = "best" if ci[0] > 0 else "not separated"
+        lines.append(f"| {d} | `{best}` | `{second}` | {_f(diff)} {_ci(ci)} | {verdict} |")
     lines += ["", "**H2: per domain, the primary predictor** (one-sided permutation p, exact "
               "up to 9 action sets; Holm over the domains)", "",
               "| domain | action sets | primary | rho [95% CI] | p (rho > 0) | Holm p | "
