@@ -1,6 +1,6 @@
 """The study engine (infocontrol.study): declaring units, seeding, running, resuming, assembling,
-command lines. The rank statistics (correlation_over_runs, pooled_spearman, holm) are tested
-with the validation study."""
+command lines. Its rank statistics (correlation_over_runs, pooled_spearman, holm) are tested in
+tests/test_study_statistics.py."""
 
 import argparse
 import json
