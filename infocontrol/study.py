@@ -803,7 +803,9 @@ def writable_directory(text: str) -> str:
 class ConfigParser(argparse.ArgumentParser):
     """The parser of :func:`config_parser`: an ``ArgumentParser`` that also builds the config."""
 
-    config_types: dict
+    def __init__(self, *args, config_types: dict | None = None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.config_types = dict(config_types or {})
 
     def parse_config(self, make: Callable, argv=None):
         """``argv`` -> ``make(scale, **given)``, every bad value a usage error (exit 2, one line).
@@ -901,8 +903,7 @@ def config_parser(
     """
     docs = _field_docs(config_cls)
     choices, types = dict(choices or {}), dict(types or {})
-    parser = ConfigParser(prog=prog, description=description)
-    parser.config_types = types
+    parser = ConfigParser(prog=prog, description=description, config_types=types)
     parser.add_argument(
         "--scale",
         choices=tuple(scales),
