@@ -446,7 +446,11 @@ def combine(datasets, *, order: dict | None = None, attrs: dict | None = None) -
     datasets = list(datasets)
     if not datasets:
         raise ValueError("The 'datasets' parameter of combine must hold at least one dataset.")
-    ds = xr.combine_by_coords(datasets, data_vars="all", combine_attrs="drop")
+    # xarray's present defaults, spelled out (they are announced to change).
+    ds = xr.combine_by_coords(
+        datasets, data_vars="all", coords="different", compat="no_conflicts", join="outer",
+        combine_attrs="drop",
+    )  # fmt: skip
     if "run" in ds.dims:
         ds = ds.sortby("run")
     if order:
