@@ -75,6 +75,14 @@ def _kendall_rows(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.where(den > 0, num / np.where(den > 0, den, 1.0), np.nan)
 
 
+def permutation_rows(n: int, n_permutations: int, gen) -> tuple[bool, np.ndarray]:
+    """(exact, rows): all n! permutations of range(n) up to n = 9, else ``n_permutations``
+    uniformly random ones drawn from ``gen``."""
+    if n <= _EXACT_MAX_N:
+        return True, np.array(list(itertools.permutations(range(n))), dtype=np.int64)
+    return False, np.argsort(gen.random((n_permutations, n)), axis=1)
+
+
 def _in_chunks(fn, x, y, chunk):
     return np.concatenate([fn(x[i : i + chunk], y[i : i + chunk]) for i in range(0, len(x), chunk)])
 
@@ -163,11 +171,7 @@ def rank_correlation(
     rx, ry = stats.rankdata(x), stats.rankdata(y)
 
     # Permutation null: permute y's ranks against fixed x.
-    exact = n <= _EXACT_MAX_N
-    if exact:
-        perms = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
-    else:
-        perms = np.argsort(gen.random((n_permutations, n)), axis=1)
+    exact, perms = permutation_rows(n, n_permutations, gen)
     chunk = max(1, 2_000_000 // (n * n))
     rho_null = _in_chunks(_spearman_rows, np.broadcast_to(rx, perms.shape), ry[perms], chunk)
     tau_null = _in_chunks(_kendall_rows, np.broadcast_to(x, perms.shape), y[perms], chunk)

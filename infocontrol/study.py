@@ -43,7 +43,7 @@ import xarray as xr
 from scipy import stats
 
 from infocontrol._validation import check_float, check_int
-from infocontrol.ranking import _EXACT_MAX_N, _in_chunks, _kendall_rows, _spearman_rows
+from infocontrol.ranking import _in_chunks, _kendall_rows, _spearman_rows, permutation_rows
 
 __all__ = [
     "ConfigParser",
@@ -622,11 +622,7 @@ def correlation_over_runs(
     rho = float(stats.spearmanr(mx, my).statistic)
     tau = float(stats.kendalltau(mx, my).statistic)
 
-    exact = n <= _EXACT_MAX_N
-    if exact:
-        perms = np.array(list(itertools.permutations(range(n))), dtype=np.int64)
-    else:
-        perms = np.argsort(gen.random((n_permutations, n)), axis=1)
+    exact, perms = permutation_rows(n, n_permutations, gen)
     chunk = max(1, 2_000_000 // (n * n))
     rx, ry = stats.rankdata(mx), stats.rankdata(my)
     null = _in_chunks(_spearman_rows, np.broadcast_to(rx, perms.shape), ry[perms], chunk)
