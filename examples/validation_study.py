@@ -345,6 +345,7 @@ def parse_args(argv=None) -> tuple[str, Settings]:
         Settings, scales=tuple(SCALES), default_scale="quick", prog=Path(__file__).name,
         description=__doc__.split("\n\n")[0],
         choices={"only": ("", "mi", "learn"), "domains": tuple(load_protocol()["domains"])},
+        types={"out": study.writable_directory},  # a bad --out is a usage error, before any work
     )  # fmt: skip
     args = vars(parser.parse_args(argv))
     scale = args.pop("scale")

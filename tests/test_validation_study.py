@@ -192,7 +192,13 @@ def test_make_study_tables_are_deterministic(smoke):
 
 @pytest.mark.parametrize(
     "argv",
-    [["--scale", "bogus"], ["--jobs", "-1"], ["--domains", "atlantis"], ["--only", "both"]],
+    [
+        ["--scale", "bogus"],
+        ["--jobs", "-1"],
+        ["--domains", "atlantis"],
+        ["--only", "both"],
+        ["--out", str(PROTOCOL)],
+    ],
 )
 def test_bad_arguments_are_usage_errors(argv, capsys):
     with pytest.raises(SystemExit) as exc:
