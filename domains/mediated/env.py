@@ -173,7 +173,9 @@ solver_iterations
     Cost: a rest or an unreachable pick runs no physics and only updates the pick (~1-2 us); a
     push is ~10 substeps of Chipmunk (~10-15 us); a reset builds a fresh space (~0.05 ms).
     :meth:`step_into` is :meth:`step` without the info dict and the observation copy, for
-    training loops. See benchmarks/bench_env.py and benchmarks/bench_learning_unit.py.
+    training loops; :meth:`noop_table` lets a compiled learner loop make the no-op steps
+    itself (:func:`infocontrol.learning.run_learning` does). See benchmarks/bench_env.py and
+    benchmarks/bench_learning_unit.py.
 
     References
     ----------

@@ -93,7 +93,12 @@ def greedy(fbuf, ibuf, obs, ties, pos, ftab, itab):
     noop_obs = ftab[L.F_OBS : L.F_OBS + n_obs]
     max_steps = itab[L.I_MAX_STEPS]
     act_u = fbuf[ibuf[Q.H_ACT_UNIFORMS] : ibuf[Q.H_ACT_UNIFORMS] + 3]
+    n_actions = ibuf[Q.H_N_ACTIONS]
+    q = fbuf[ibuf[Q.H_Q] : ibuf[Q.H_Q] + n_actions]
+    upos = ibuf[Q.H_ACT_POS : Q.H_ACT_POS + 1]
     x = obs
+    x_noop = False  # x is the no-op observation
+    on_noop = False  # ... and q holds q(x) already
     while True:
         t = pos[0]
         if t + 3 > ties.shape[0]:
@@ -102,12 +107,20 @@ def greedy(fbuf, ibuf, obs, ties, pos, ftab, itab):
         act_u[1] = ties[t + 1]
         act_u[2] = ties[t + 2]
         pos[0] = t + 3
-        a = Q.agent(fbuf, ibuf, x, 0.0, Q.OP_ACT, 1)
-        if a < 0:
-            return a
+        if on_noop:
+            # A repeated no-op leaves the observation as it was: the learner's own greedy
+            # choice on the q it has (what OP_ACT would recompute), with this step's numbers.
+            ibuf[Q.H_ACT_POS] = 0
+            a = Q._greedy(q, n_actions, act_u, upos)
+        else:
+            a = Q.agent(fbuf, ibuf, x, 0.0, Q.OP_ACT, 1)
+            if a < 0:
+                return a
         if _noop_step(a, ftab, itab) == 0:
             return a
         pos[1] += 1
+        on_noop = x_noop
         x = noop_obs
+        x_noop = True
         if itab[L.I_STEPS] >= max_steps or (pos[2] > 0 and pos[1] >= pos[2]):
             return -1

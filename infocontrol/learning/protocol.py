@@ -105,6 +105,7 @@ def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
         fbuf, ibuf, greedy = agent._fbuf, agent._ibuf, _kl.greedy
         pos = np.zeros(3, dtype=np.int64)  # next tie-break, episode steps, step limit
         pos[2] = 0 if max_steps is None else max_steps
+        pos_view = memoryview(pos)  # item access from Python ~3x cheaper than numpy's
     for k in range(n_episodes):
         obs, info = env.reset(seed=seed if k == 0 else None)
         obs = np.ascontiguousarray(obs, dtype=np.float64)
@@ -112,10 +113,10 @@ def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
         while True:
             if stepper.noops is not None:
                 ftab, itab = table()
-                pos[0], pos[1] = t, steps
+                pos_view[0], pos_view[1] = t, steps
                 a = greedy(fbuf, ibuf, obs, ties, pos, ftab, itab)
                 commit()
-                t, steps = int(pos[0]), int(pos[1])
+                t, steps = pos_view[0], pos_view[1]
                 if a == -2:  # the block is used up
                     ties, t = rng.random(3 * _TIE_BLOCK), 0
                     continue
@@ -217,7 +218,12 @@ def run_learning(
     preallocated float64 array, as ``domains.mediated.MediatedInteractionEnv`` does) is stepped
     through it, in learning and in evaluation; any other environment through ``step``. Both
     give the same transitions. On the lean path ``info["is_success"]`` is not consulted (such an
-    environment reports success by terminating).
+    environment reports success by terminating). An environment that also offers the no-op
+    table (``noop_table()`` / ``noop_commit()``, see ``infocontrol._lean``; the mediated
+    environment does) has its no-op steps -- a rest, a pick out of reach -- made inside the
+    learner's numba kernel, with the learning update, returning to Python only for a step that
+    needs the environment itself: the same learner calls in the same order and the same
+    environment numbers, so the same results bit for bit.
 
     References
     ----------
@@ -344,7 +350,8 @@ def _learn_stretch(env, agent, stepper, action, total, length, start, stop, epis
     """
     table, commit = stepper.noops
     step_into, buf = stepper.step_into, stepper.obs
-    fbuf, ibuf, upos, learn = agent._fbuf, agent._ibuf, agent._upos, _kl.learn
+    fbuf, ibuf, learn = agent._fbuf, agent._ibuf, _kl.learn
+    upos = memoryview(agent._upos)  # item reads from Python ~3x cheaper than numpy's
     ep_return, ep_length, ep_end, ep_term = episodes
     step, code, reward = start, -1, 0.0
     while True:
