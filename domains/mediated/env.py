@@ -363,7 +363,7 @@ solver_iterations
             sum(1 << a for a in range(1, N_ACTIONS) if out >> ((a - 1) // 4) & 1) | 1
             for out in range(16)
         )
-        self._noop_mask = 0
+        self._noop_actions, self._in_goal = 0, False  # set by _read_state
 
     def __getstate__(self):
         # A memoryview cannot be pickled, and the no-op table's views would come back as
@@ -414,18 +414,17 @@ solver_iterations
         obs[5] = hypot(end_x, end_y)
         if self.include_goal_distance:
             obs[11] = hypot(dx, dy)
-        # The reach test of _advance, per object; a step with the disc in the goal terminates.
+        # Reach, per object (the disc, hook_tip, corner, hook_end): the actions that are no-ops
+        # here (rest, and picks out of reach); and success, which ends the episode.
         d2 = dx * dx + dy * dy
-        if d2 <= self._goal2:
-            self._noop_mask = 0
-        else:
-            r2 = self._reach2
-            self._noop_mask = self._noop_masks[
-                (d2 > r2)
-                | (tip_x * tip_x + tip_y * tip_y > r2) << 1
-                | (corner_x * corner_x + corner_y * corner_y > r2) << 2
-                | (end_x * end_x + end_y * end_y > r2) << 3
-            ]
+        r2 = self._reach2
+        self._noop_actions = self._noop_masks[
+            (not d2 <= r2)
+            | (not tip_x * tip_x + tip_y * tip_y <= r2) << 1
+            | (not corner_x * corner_x + corner_y * corner_y <= r2) << 2
+            | (not end_x * end_x + end_y * end_y <= r2) << 3
+        ]
+        self._in_goal = d2 <= self._goal2
 
     def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
         c, s = math.cos(angle), math.sin(angle)
@@ -615,7 +614,7 @@ solver_iterations
             uniforms[: len(self._uniforms)] = self._uniforms
             self._noop[5] = self._uniforms
             view[_lean.I_N_UNIFORMS] = len(self._uniforms)
-        view[_lean.I_NOOP_MASK] = self._noop_mask
+        view[_lean.I_NOOP_MASK] = 0 if self._in_goal else self._noop_actions
         view[_lean.I_STEPS] = self._steps
         view[_lean.I_CURSOR] = self._next_uniform
         view[_lean.I_N_DONE] = 0
@@ -664,8 +663,7 @@ solver_iterations
     def _advance(self, action) -> tuple[float, bool, bool]:
         """One transition, shared by :meth:`step` and :meth:`step_into`: noise, pick, push,
         observation; a rest or an unreachable pick runs no physics and touches only the pick."""
-        state = self._state
-        if state is None:
+        if self._state is None:
             raise RuntimeError("MediatedInteractionEnv.step called before reset.")
         a = action if type(action) is int else _as_action(action)
         if not 0 <= a < N_ACTIONS:
@@ -686,18 +684,14 @@ solver_iterations
                 a = min(int(self._uniform() * N_ACTIONS), N_ACTIONS - 1)
                 noise = True
         pick = 0
-        if a != 0:
-            k = 1 + (a - 1) // 4
-            tx, ty = state[k - 1]  # the disc, hook_tip, corner or hook_end
-            if tx * tx + ty * ty <= self._reach2:
-                pick = k
-                turn = self._turns[a]
-                if turn is None:
-                    self._push(k, (a - 1) % 4)
-                else:
-                    self.physics.turn(*turn)
-                    self._read_state()
-                state = self._state
+        if not self._noop_actions >> a & 1:  # a push or turn of a location within reach
+            pick = k = 1 + (a - 1) // 4
+            turn = self._turns[a]
+            if turn is None:
+                self._push(k, (a - 1) % 4)
+            else:
+                self.physics.turn(*turn)
+                self._read_state()
         if pick != self._pick:
             obs = self._obs_view
             obs[_OBS_PICK + self._pick] = 0.0
@@ -705,8 +699,7 @@ solver_iterations
             self._pick = pick
         self._executed, self._noise = a, noise
         self._steps = steps = self._steps + 1
-        dx, dy = state[0]
-        if dx * dx + dy * dy <= self._goal2:
+        if self._in_goal:
             return self.goal_reward, True, False
         return 0.0, False, steps >= self.max_steps
 
