@@ -216,6 +216,31 @@ def test_lean_paths_give_the_datasets_of_the_step_path(source, world, eval_cut):
     assert len(out[0]["episode"]) > 10  # several episodes ended, by success and by time
 
 
+def test_evaluation_tie_blocks_ending_inside_no_op_runs(monkeypatch):
+    # A block of tie-breaks used up in the middle of a run of no-op steps: evaluation goes on
+    # from the no-op observation (a block of 7 steps puts many ends there).
+    from domains.mediated import MediatedInteractionEnv
+    from infocontrol.learning import protocol
+
+    class NoNoopsEnv(_NoNoops, MediatedInteractionEnv):
+        pass
+
+    from infocontrol.learning import FixedSparse
+
+    monkeypatch.setattr(protocol, "_TIE_BLOCK", 7)
+    out = []
+    for cls in (MediatedInteractionEnv, NoNoopsEnv):
+        env = cls(frame="disc_hook_fixpoint", scenario="mixed", world="v2")
+        rep = FixedSparse(env.observation_space.low, env.observation_space.high, bins=20,
+                          categorical=list(range(6, 11)))  # fmt: skip
+        agent = QLambda(rep, 17, lam=0.9, gamma=0.95, epsilon=0.1, step_size="boyan",
+                        traces="capped", rng=0)  # fmt: skip
+        ds = run_learning(env, agent, total_steps=20_000, n_checkpoints=1, eval_episodes=20,
+                          rng=0, progress=False)  # fmt: skip
+        out.append(ds.drop_attrs())
+    assert out[0].identical(out[1])
+
+
 def test_the_kernel_makes_the_no_op_steps_of_a_long_run():
     # 200,000 learning steps: learner refills (every ~1365 steps) and environment refills
     # (every ~1024 numbers) fall inside runs of no-op steps many times.

@@ -9,6 +9,7 @@ import numpy as np
 import xarray as xr
 from tqdm.auto import tqdm
 
+from infocontrol import _lean
 from infocontrol._kernels import lean as _kl
 from infocontrol._kernels import qlambda as _kq
 from infocontrol._random import as_seed_sequence
@@ -115,10 +116,12 @@ def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
                 ftab, itab = table()
                 pos_view[0], pos_view[1] = t, steps
                 a = greedy(fbuf, ibuf, obs, ties, pos, ftab, itab)
-                commit()
+                made = commit()
                 t, steps = pos_view[0], pos_view[1]
                 if a == -2:  # the block is used up
                     ties, t = rng.random(3 * _TIE_BLOCK), 0
+                    if made:  # the episode went on from the no-op observation
+                        obs = ftab[_lean.F_OBS : _lean.F_OBS + obs.shape[0]].copy()
                     continue
                 if a == -1:  # truncated on a no-op step (or the step limit)
                     terminated, info = False, None
