@@ -26,6 +26,10 @@ The transition the table describes, for the chosen action ``a``:
 3. The kernel stops, leaving the step to the environment, when the buffer holds fewer uniforms
    than the step needs (the environment refills it in Python).
 
+After ``noop_commit()`` returned n > 0 the episode's current observation is the table's no-op
+observation, not the one the loop last received from ``step_into``: a caller that chooses the
+next action itself must take it from the table.
+
 Layout. ``itab`` (int64): the slots ``I_*``; the kernel updates cursor, steps, count, last
 executed action and noise flag. ``ftab`` (float64): the noise probability, the no-op
 observation, then the environment's buffered uniforms (``itab[I_N_UNIFORMS]`` of them).
