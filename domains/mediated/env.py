@@ -21,6 +21,7 @@ _DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
 _OBS_PICK = 6  # index of the pick's one-hot in the observation
 _BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
 _HOOK_PICKS = ("hook_tip", "corner", "hook_end")
+_lean = None  # infocontrol._lean, imported by the first noop_table()
 
 #: The worlds as named presets: frozen constructor values of :class:`MediatedInteractionEnv`
 #: (an explicit argument overrides its preset value). ``v1`` is the world of DOMAIN.md, kept
@@ -172,7 +173,9 @@ solver_iterations
     Cost: a rest or an unreachable pick runs no physics and only updates the pick (~1-2 us); a
     push is ~10 substeps of Chipmunk (~10-15 us); a reset builds a fresh space (~0.05 ms).
     :meth:`step_into` is :meth:`step` without the info dict and the observation copy, for
-    training loops. See benchmarks/bench_env.py and benchmarks/bench_learning_unit.py.
+    training loops; :meth:`noop_table` lets a compiled learner loop make the no-op steps
+    itself (:func:`infocontrol.learning.run_learning` does). See benchmarks/bench_env.py and
+    benchmarks/bench_learning_unit.py.
 
     References
     ----------
@@ -347,11 +350,32 @@ solver_iterations
         self._next_uniform = 0
         self._state = None
         self._obs = np.zeros(n_obs)  # the current observation, updated in place
+        self._obs_view = memoryview(self._obs)  # item writes ~3x cheaper than numpy's
         self._pick = 0
         self._steps = 0
         self._executed = -1
         self._noise = False
         self._episode_scenario = scenario
+        self._noop = None  # the no-op table, built on the first noop_table()
+        # Per set of objects out of reach (bit k - 1 for pick k): the bit mask of the actions
+        # that are no-ops (rest, and the picks of those objects).
+        self._noop_masks = tuple(
+            sum(1 << a for a in range(1, N_ACTIONS) if out >> ((a - 1) // 4) & 1) | 1
+            for out in range(16)
+        )
+        self._noop_actions, self._in_goal = 0, False  # set by _read_state
+
+    def __getstate__(self):
+        # A memoryview cannot be pickled, and the no-op table's views would come back as
+        # copies: both are rebuilt (the table on the next noop_table()).
+        state = self.__dict__.copy()
+        del state["_obs_view"]
+        state["_noop"] = None
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._obs_view = memoryview(self._obs)
 
     # -- randomness -----------------------------------------------------------------------
     def _uniform(self) -> float:
@@ -368,27 +392,39 @@ solver_iterations
         return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
 
     def _read_state(self):
-        """Read the bodies after physics ran: the points of the state and the observation's
-        distances, computed here only (no-op actions move nothing and skip this)."""
+        """Read the bodies after physics ran: the points of the state, the observation's
+        distances and the set of no-op actions (:meth:`noop_table`), computed here only
+        (no-op actions move nothing and skip this)."""
         dx, dy, hx, hy, angle = self.physics.read()
         c, s = math.cos(angle), math.sin(angle)
         (tx, ty), (kx, ky), (ex, ey) = self._hook_local
-        tip = (hx + c * tx - s * ty, hy + s * tx + c * ty)
-        corner = (hx + c * kx - s * ky, hy + s * kx + c * ky)
-        end = (hx + c * ex - s * ey, hy + s * ex + c * ey)
-        self._state = ((dx, dy), tip, corner, end, (hx, hy), angle)
+        tip_x, tip_y = hx + c * tx - s * ty, hy + s * tx + c * ty
+        corner_x, corner_y = hx + c * kx - s * ky, hy + s * kx + c * ky
+        end_x, end_y = hx + c * ex - s * ey, hy + s * ex + c * ey
+        self._state = (
+            (dx, dy), (tip_x, tip_y), (corner_x, corner_y), (end_x, end_y), (hx, hy), angle
+        )  # fmt: skip
         hypot = math.hypot
-        obs = self._obs
-        obs[:6] = (
-            hypot(tip[0] - dx, tip[1] - dy),
-            hypot(corner[0] - dx, corner[1] - dy),
-            hypot(end[0] - dx, end[1] - dy),
-            hypot(tip[0], tip[1]),
-            hypot(corner[0], corner[1]),
-            hypot(end[0], end[1]),
-        )
+        obs = self._obs_view
+        obs[0] = hypot(tip_x - dx, tip_y - dy)
+        obs[1] = hypot(corner_x - dx, corner_y - dy)
+        obs[2] = hypot(end_x - dx, end_y - dy)
+        obs[3] = hypot(tip_x, tip_y)
+        obs[4] = hypot(corner_x, corner_y)
+        obs[5] = hypot(end_x, end_y)
         if self.include_goal_distance:
             obs[11] = hypot(dx, dy)
+        # Reach, per object (the disc, hook_tip, corner, hook_end): the actions that are no-ops
+        # here (rest, and picks out of reach); and success, which ends the episode.
+        d2 = dx * dx + dy * dy
+        r2 = self._reach2
+        self._noop_actions = self._noop_masks[
+            (not d2 <= r2)
+            | (not tip_x * tip_x + tip_y * tip_y <= r2) << 1
+            | (not corner_x * corner_x + corner_y * corner_y <= r2) << 2
+            | (not end_x * end_x + end_y * end_y <= r2) << 3
+        ]
+        self._in_goal = d2 <= self._goal2
 
     def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
         c, s = math.cos(angle), math.sin(angle)
@@ -527,6 +563,93 @@ solver_iterations
         out[:] = self._obs
         return reward, terminated, truncated
 
+    def noop_table(self):
+        """The no-op table of the current state, for a learner's compiled loop.
+
+        A rest, or a pick whose location lies out of reach, runs no physics: the next
+        observation is the current one with the pick ``center``, the reward 0, and the episode
+        is truncated after ``max_steps`` steps. :func:`infocontrol.learning.run_learning` lets
+        its numba kernel make such steps itself from this table (layout and transition:
+        ``infocontrol._lean``), drawing the action noise from this environment's own buffered
+        numbers, then calls :meth:`noop_commit`; the environment must not be used in between.
+        The result is the transition of :meth:`step`, bit for bit.
+
+        Returns
+        -------
+        ftab : ndarray, float64
+            The noise probability, the observation after a no-op, the buffered uniforms.
+        itab : ndarray, int64
+            Counts, the episode's step count, the buffer cursor, the bit mask of the actions
+            that are no-ops now (none while the disc is in the goal: that step terminates).
+
+        Examples
+        --------
+        >>> env = MediatedInteractionEnv(frame="world", scenario="single", world="v1")
+        >>> _ = env.reset(seed=0)
+        >>> ftab, itab = env.noop_table()
+        >>> from infocontrol import _lean
+        >>> bool(itab[_lean.I_NOOP_MASK] & 1)  # a rest is always a no-op
+        True
+        >>> env.noop_commit()  # no step was made in the table
+        0
+        """
+        global _lean
+        if self._state is None:
+            raise RuntimeError("MediatedInteractionEnv.noop_table called before reset.")
+        if self._noop is None:
+            if _lean is None:  # imported only by the learner that reads the table
+                from infocontrol import _lean
+            n_obs = self._obs.shape[0]
+            itab = np.zeros(_lean.I_SIZE, dtype=np.int64)
+            itab[_lean.I_N_ACTIONS], itab[_lean.I_MAX_STEPS] = N_ACTIONS, self.max_steps
+            itab[_lean.I_N_OBS] = n_obs
+            ftab = np.zeros(_lean.F_OBS + n_obs + _BUFFER)
+            ftab[_lean.F_NOISE] = self.action_noise
+            # memoryviews: item writes from Python ~3x cheaper than numpy's
+            view = memoryview(itab)
+            self._noop = [ftab, itab, memoryview(ftab)[_lean.F_OBS : _lean.F_OBS + n_obs],
+                          ftab[_lean.F_OBS + n_obs :], view, None]  # fmt: skip
+        ftab, itab, obs, uniforms, view, copied = self._noop
+        if copied is not self._uniforms:  # refilled since the last table
+            uniforms[: len(self._uniforms)] = self._uniforms
+            self._noop[5] = self._uniforms
+            view[_lean.I_N_UNIFORMS] = len(self._uniforms)
+        view[_lean.I_NOOP_MASK] = 0 if self._in_goal else self._noop_actions
+        view[_lean.I_STEPS] = self._steps
+        view[_lean.I_CURSOR] = self._next_uniform
+        view[_lean.I_N_DONE] = 0
+        obs[:] = self._obs_view
+        if self._pick:
+            obs[_OBS_PICK + self._pick] = 0.0
+            obs[_OBS_PICK] = 1.0
+        return ftab, itab
+
+    def noop_commit(self) -> int:
+        """Adopt the no-op steps made in the table since :meth:`noop_table`; their number.
+
+        Examples
+        --------
+        >>> env = MediatedInteractionEnv(world="v1")
+        >>> _ = env.reset(seed=0)
+        >>> _ = env.noop_table()
+        >>> env.noop_commit()
+        0
+        """
+        if self._noop is None:
+            return 0
+        view = self._noop[4]
+        n = view[_lean.I_N_DONE]
+        if n:
+            self._steps, self._next_uniform = view[_lean.I_STEPS], view[_lean.I_CURSOR]
+            self._executed, self._noise = view[_lean.I_EXECUTED], bool(view[_lean.I_NOISE])
+            if self._pick:
+                obs = self._obs_view
+                obs[_OBS_PICK + self._pick] = 0.0
+                obs[_OBS_PICK] = 1.0
+                self._pick = 0
+            view[_lean.I_N_DONE] = 0
+        return n
+
     def action_meaning(self, action: int) -> tuple[str, str]:
         """The (pick, direction) of an action number; see :func:`action_meaning`.
 
@@ -540,8 +663,7 @@ solver_iterations
     def _advance(self, action) -> tuple[float, bool, bool]:
         """One transition, shared by :meth:`step` and :meth:`step_into`: noise, pick, push,
         observation; a rest or an unreachable pick runs no physics and touches only the pick."""
-        state = self._state
-        if state is None:
+        if self._state is None:
             raise RuntimeError("MediatedInteractionEnv.step called before reset.")
         a = action if type(action) is int else _as_action(action)
         if not 0 <= a < N_ACTIONS:
@@ -562,32 +684,29 @@ solver_iterations
                 a = min(int(self._uniform() * N_ACTIONS), N_ACTIONS - 1)
                 noise = True
         pick = 0
-        if a != 0:
-            k = 1 + (a - 1) // 4
-            tx, ty = state[k - 1]  # the disc, hook_tip, corner or hook_end
-            if tx * tx + ty * ty <= self._reach2:
-                pick = k
-                turn = self._turns[a]
-                if turn is None:
-                    self._push(k, (a - 1) % 4)
-                else:
-                    self.physics.turn(*turn)
-                    self._read_state()
-                state = self._state
+        if not self._noop_actions >> a & 1:  # a push or turn of a location within reach
+            pick = k = 1 + (a - 1) // 4
+            turn = self._turns[a]
+            if turn is None:
+                self._push(k, (a - 1) % 4)
+            else:
+                self.physics.turn(*turn)
+                self._read_state()
         if pick != self._pick:
-            obs = self._obs
+            obs = self._obs_view
             obs[_OBS_PICK + self._pick] = 0.0
             obs[_OBS_PICK + pick] = 1.0
             self._pick = pick
         self._executed, self._noise = a, noise
         self._steps = steps = self._steps + 1
-        dx, dy = state[0]
-        if dx * dx + dy * dy <= self._goal2:
+        if self._in_goal:
             return self.goal_reward, True, False
         return 0.0, False, steps >= self.max_steps
 
     def _directions(self, k, frame):
         """The frame's (e1x, e1y, e2x, e2y) at pick ``k`` in the current configuration."""
+        if frame.fixed is not None:
+            return frame.fixed
         disc, tip, corner, end, centroid, angle = self._state
         body_angle = self.physics.disc_angle() if k == 1 else (angle if k > 1 else 0.0)
         return frame.directions(salient_points(disc, tip, corner, end, centroid, k), body_angle)
