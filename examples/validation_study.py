@@ -154,12 +154,14 @@ def mi_unit(unit: dict) -> xr.Dataset:
         "log_actions": math.log(distinct_actions(env)),
         "displacement": displacement(tr),
     }  # fmt: skip
-    disc = ic.VoronoiDiscretizer(unit["n_cells"], categorical=categorical, rng=cells_seed)
     # The cells cover every visited state, terminal ones too (a gridworld's goal is never a
-    # source state, only a next state: without it there would be one cell too many).
-    disc.fit(np.vstack([tr.observations, tr.next_observations[tr.terminated]]))
+    # source state, only a next state). With discrete states a walk may visit fewer states
+    # than the protocol's cells ("one per state"): then each visited state gets its own cell.
+    points = np.vstack([tr.observations, tr.next_observations[tr.terminated]])
+    n_cells = min(unit["n_cells"], len(np.unique(points, axis=0)))
+    disc = ic.VoronoiDiscretizer(n_cells, categorical=categorical, rng=cells_seed).fit(points)
     s, s_next = disc.predict(tr.observations), disc.predict(tr.next_observations)
-    shape = dict(n_states=unit["n_cells"], n_actions=tr.n_actions)
+    shape = dict(n_states=n_cells, n_actions=tr.n_actions)
     seeds = est_seed.spawn(4)
     for k, (name, estimator, correction) in enumerate(
         [("grassberger", "grassberger", None), ("plugin", "plugin", None),
