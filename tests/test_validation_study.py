@@ -205,3 +205,15 @@ def test_bad_arguments_are_usage_errors(argv, capsys):
         vs.parse_args(argv)
     assert exc.value.code == 2
     assert "error" in capsys.readouterr().err
+
+
+def test_a_walk_that_visits_fewer_states_than_cells_gets_one_cell_per_state():
+    """The protocol's 100 gridworld cells ('one per state') on a walk that missed some states:
+    each visited state gets a cell (the first full run failed on this)."""
+    protocol = vs.load_protocol()
+    unit = next(u for u in vs.build_units(protocol, vs.SCALES["full"], domains=("gridworld",))
+                if u["kind"] == "mi")  # fmt: skip
+    short = {**unit, "n_transitions": 60}  # too short to visit 100 states
+    ds = vs.mi_unit(short)
+    assert np.isfinite(ds["predictor_value"]).all()
+    assert ds["mean_samples_per_state_action"] > 0
