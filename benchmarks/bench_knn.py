@@ -9,16 +9,15 @@ The peer is NPEET's algorithm's nearest relative that installs (NPEET itself is 
 multivariate data (``tests/naive.py: ross_mutual_information``), applied per exact-match
 category group to the same standardized (s, s' - s), plus the plug-in I(A; categories of
 (s, s')). It computes Ross's I(A; (S, S' - S)) (= M when A is independent of S), one neighbour
-search and one radius count per point; ours does the same search and three counts (the
-conditional form), so the peer does less work per point. scikit-learn's KDTree counts are
-compiled code too: measured on the shared machine, the two take about the same time, so the
-10x goal is NOT met against this peer (NPEET's ``micd``, a difference of Kozachenko-Leonenko
-entropies, is vectorised the same way and would not be slower either). The peer runs on subsamples of
-n_small and 2 n_small transitions (it would take long at 2*10^5 when the machine is shared); its
-time at 2*10^5 is extrapolated with the power law through those two points, and the script
-prints the measured ratio at the subsample sizes as well. Both run on one thread.
+search and one radius count (scikit-learn's compiled KDTree) per point; ours does the same
+search and three counts (the conditional form), which one traversal of a KD-tree on the state
+columns answers together. The peer runs on subsamples of n_small and 2 n_small transitions;
+its time at n is extrapolated with the power law through those two points (``--peer-full``
+measures it at n instead). Both run on one thread. Times are CPU seconds of this process
+(``time.process_time``: on a shared machine the wall time measures the other jobs too); the
+wall times are printed beside them.
 
-Run: python benchmarks/bench_knn.py [--n 200000] [--n-small 25000]
+Run: python benchmarks/bench_knn.py [--n 200000] [--n-small 25000] [--peer-full]
 """
 
 from __future__ import annotations
@@ -56,9 +55,12 @@ def peer(obs, actions, nxt, categorical, k):
 
 
 def timed(fn):
-    t0 = time.perf_counter()
+    """(CPU seconds, value); the wall seconds are printed."""
+    t0, w0 = time.process_time(), time.perf_counter()
     value = fn()
-    return time.perf_counter() - t0, value
+    cpu, wall = time.process_time() - t0, time.perf_counter() - w0
+    print(f"    ({cpu:.2f} s CPU, {wall:.2f} s wall)", flush=True)
+    return cpu, value
 
 
 def main():
@@ -66,6 +68,7 @@ def main():
     parser.add_argument("--n", type=int, default=200_000)
     parser.add_argument("--n-small", type=int, default=25_000)
     parser.add_argument("--k", type=int, default=3)
+    parser.add_argument("--peer-full", action="store_true", help="time the peer at n too")
     args = parser.parse_args()
 
     system = DisplacementSystem.paper_like()
@@ -90,9 +93,13 @@ def main():
     peer_full = p2 * (args.n / n2) ** exponent
     truth, se = system.exact_control_information(2 * 10**6, rng=1)
     print(f"n = {args.n:>7,}: ours {t_full:6.2f} s (M = {v_full:.4f}; exact {truth:.4f} ± {se:.4f})")
+    how = f"extrapolated to n = {args.n:,} (time ~ n^{exponent:.2f} from the two subsamples)"
+    if args.peer_full:
+        print(f"peer {how}: {peer_full:.0f} s")
+        peer_full, v_peer = timed(lambda: peer(obs, actions, nxt, cat, args.k))
+        how = f"measured at n = {args.n:,} (Ross I(A; S, S') = {v_peer:.4f})"
     print(
-        f"peer extrapolated to n = {args.n:,} (time ~ n^{exponent:.2f} from the two subsamples): "
-        f"{peer_full:.0f} s -> ratio {peer_full / t_full:.1f}x (goal >= 10x: "
+        f"peer {how}: {peer_full:.0f} s -> ratio {peer_full / t_full:.1f}x (goal >= 10x: "
         f"{'met' if peer_full / t_full >= 10 else 'NOT met'})"
     )
     print(f"60 s goal at n = {args.n:,} on one core: {'met' if t_full <= 60 else 'NOT met'}")

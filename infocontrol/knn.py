@@ -37,14 +37,25 @@ _OWNER = "knn_control_information"
 KNN_METRICS = ("chebyshev",)
 # Scale of the tie-breaking jitter, relative to each continuous column's standard deviation.
 _JITTER = 1e-10
-_LEAF = 16
+# Points per leaf of the count trees and of cKDTree (fastest on the paper-like data, ~10%).
+_LEAF = 32
 
 
 def _codes(rows: np.ndarray) -> np.ndarray:
     """Integer code per row of a 2-D array (0 for every row when it has no columns)."""
     if rows.shape[1] == 0:
         return np.zeros(rows.shape[0], dtype=np.int64)
-    return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
+    # Rows in lexicographic order, as np.unique(rows, axis=0) numbers them, but from one 1-D
+    # unique per column combined in mixed radix (sorting structured rows is ~30x slower).
+    code = np.zeros(rows.shape[0], dtype=np.int64)
+    size = 1
+    for column in rows.T:
+        values, inverse = np.unique(column, return_inverse=True)
+        if size * values.size >= 2**62:  # the radix would overflow: sort the rows themselves
+            return np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
+        code = code * values.size + inverse.reshape(-1)
+        size *= values.size
+    return np.unique(code, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
 
 def _scaled(block: np.ndarray, standardize: bool, gen: np.random.Generator) -> np.ndarray:
@@ -55,13 +66,6 @@ def _scaled(block: np.ndarray, standardize: bool, gen: np.random.Generator) -> n
     jitter_scale = _JITTER if standardize else _JITTER * sd
     out += jitter_scale * gen.standard_normal(block.shape)
     return np.ascontiguousarray(out)
-
-
-def _count(chunks, tree, queries, labels, radii):
-    n_all = np.empty(queries.shape[0], dtype=np.int64)
-    n_same = np.empty(queries.shape[0], dtype=np.int64)
-    chunks.map(_kk.count_in_boxes, queries.shape[0], tree, queries, labels, radii, n_all, n_same)
-    return n_all, n_same
 
 
 def _terms(x, delta, state_code, joint_code, actions, n_actions, k, standardize, gen, chunks):
@@ -80,25 +84,30 @@ def _terms(x, delta, state_code, joint_code, actions, n_actions, k, standardize,
         if idx.size < 2:
             continue  # a lone (categories, action) sample has no neighbour: left out
         kk = min(k, idx.size - 1)
-        dist = cKDTree(z[idx]).query(z[idx], k=[kk + 1], p=np.inf, workers=chunks.n_threads)[0]
+        dist = cKDTree(z[idx], leafsize=_LEAF).query(z[idx], k=[kk + 1], p=np.inf, workers=chunks.n_threads)[0]
         radius[idx] = dist[:, 0]
         k_used[idx] = kk
     kept = k_used > 0
     m = np.zeros(n, dtype=np.int64)
     n_state = np.zeros(n, dtype=np.int64)
     n_same_state = np.zeros(n, dtype=np.int64)
-    # m: all samples in the joint ball of (S, S'); within the same categories of (s, s').
-    for idx in _groups(joint_code):
-        q = idx[kept[idx]]
-        if q.size:
-            tree = _kk.build_tree(z[idx], np.zeros(idx.size, dtype=np.int64), 1, _LEAF)
-            m[q] = _count(chunks, tree, z[q], np.zeros(q.size, dtype=np.int64), radius[q])[0]
-    # n_s, n_{a,s}: samples (of any / the same action) in the ball's projection on S.
+    # One KD-tree per category combination of s, split on the state columns: a sample's ball
+    # projected on S gives n_s (any action) and n_{a,s} (its action); m, the samples of the same
+    # categories of (s, s') in the joint ball, are among them (the joint ball lies inside the
+    # projection's cylinder), so the same traversal checks their displacement columns.
+    d_state = xs.shape[1]
     for idx in _groups(state_code):
-        q = idx[kept[idx]]
-        if q.size:
-            tree = _kk.build_tree(xs[idx], actions[idx], n_actions, _LEAF)
-            n_state[q], n_same_state[q] = _count(chunks, tree, xs[q], actions[q], radius[q])
+        if not kept[idx].any():
+            continue
+        tree = _kk.build_tree(z[idx], d_state, actions[idx], n_actions, _LEAF)
+        members = idx[tree[2]]  # the samples in tree order
+        rows = np.flatnonzero(kept[members])  # queries in tree order: neighbours in cache
+        q = members[rows]
+        out = [np.empty(q.size, dtype=np.int64) for _ in range(3)]
+        chunks.map(
+            _kk.count_balls, q.size, tree, d_state, joint_code[members], rows, radius[q], *out
+        )
+        m[q], n_state[q], n_same_state[q] = out
     terms = np.full(n, np.nan)
     terms[kept] = _kk.frenzel_pompe_terms(k_used[kept], m[kept], n_same_state[kept], n_state[kept])
     return terms
@@ -249,9 +258,12 @@ def knn_control_information(
     ``per_state.attrs["half_sample_mean"]``: if it differs from ``expected`` by more than
     ``stderr``, the estimate still depends on n and the bias is probably larger.
 
-    **Cost.** Time O(n log n) in the number of samples for a fixed dimension (a cKDTree query
-    per (categories, action) group, one count per group through a numba KD-tree that adds up
-    whole nodes inside a ball), growing with the dimension and with k; memory linear in n.
+    **Cost.** Time O(n log n) in the number of samples for a fixed dimension, growing with the
+    dimension and with k: a cKDTree query per (categories, action) group finds the radii; then
+    one numba KD-tree per category combination of s, split on the state columns, gives each
+    sample's three counts in one traversal (nodes inside the ball's projection on S add their
+    totals; the joint count checks the displacements of the points found inside it, since the
+    joint ball lies in that projection's cylinder). Memory linear in n.
     ``benchmarks/bench_knn.py`` times 2*10^5 samples of 6 continuous + 5 categorical columns
     (README). ``n_bootstrap`` replicates cost half an estimate each.
 

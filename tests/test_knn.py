@@ -53,6 +53,31 @@ class _no_warning:
         return self._ctx.__exit__(*exc)
 
 
+@pytest.mark.parametrize("leaf", [1, 4, 32])
+def test_count_kernel_equals_brute_force_with_ties_at_the_radius(leaf):
+    """The one-traversal counts of the state tree against all pairs, on a grid of values where
+    many points lie exactly at a radius (strict inequalities must decide them all alike)."""
+    from infocontrol._kernels import knn as kk
+
+    gen = np.random.default_rng(leaf)
+    n, d_state, d = 600, 2, 4
+    z = gen.integers(-3, 4, (n, d)) * 0.25
+    labels = gen.integers(0, 3, n)
+    groups = gen.integers(0, 2, n)
+    radii = gen.integers(1, 5, n) * 0.25
+    tree = kk.build_tree(z, d_state, labels, 3, leaf)
+    order = tree[2]
+    out = [np.empty(n, dtype=np.int64) for _ in range(3)]
+    kk.count_balls(tree, d_state, groups[order], np.arange(n), radii[order], *out, 0, n)
+    state = (np.abs(z[:, None, :d_state] - z[None, :, :d_state]) < radii[:, None, None]).all(2)
+    joint = state & (np.abs(z[:, None, d_state:] - z[None, :, d_state:]) < radii[:, None, None]).all(2)
+    want_joint = (joint & (groups[:, None] == groups[None])).sum(1)
+    want_same = (state & (labels[:, None] == labels[None])).sum(1)
+    assert np.array_equal(out[0], want_joint[order])
+    assert np.array_equal(out[1], state.sum(1)[order])
+    assert np.array_equal(out[2], want_same[order])
+
+
 def test_threads_give_the_same_result():
     obs, a, nxt = transitions(0, 6000, 3, 5)
     one = ic.knn_control_information(obs, a, nxt, rng=1, n_jobs=1).expected

@@ -1,12 +1,16 @@
 """Counting kernels of the k-nearest-neighbour control information (numba, private).
 
-A static KD-tree over the points of one exact-match group (median splits on the widest
-dimension, a bounding box per node and, per node, how many of its points carry each label).
-The count kernel answers, for every query point, how many tree points lie strictly inside the
-max-norm ball (an axis-aligned box) of the query's own radius, and how many of those share the
-query's label: nodes inside the box add their totals without visiting their points, nodes
-outside it are skipped. Memory is linear in the points (the per-node label histogram has
-n_nodes x n_labels entries with n_nodes <= 4 n / leaf_size + 3).
+A static KD-tree over the samples of one exact-match group of states, split on the state
+columns only (median splits on the widest one, a bounding box per node on those columns and, per
+node, how many of its points carry each action); the displacement columns ride along with their
+rows. The count kernel answers, for every sample in the tree, the three Frenzel-Pompe counts in
+one traversal: the samples strictly inside the max-norm ball of its own radius projected on the
+state (an axis-aligned box: nodes inside it add their totals without visiting their points,
+nodes outside it are skipped), those of its action, and, among them, those of its categories of
+(s, s') whose displacement is within the radius too (the joint ball lies in the projection's
+cylinder, so they are found by checking the displacement of the points already inside). Memory
+is linear in the points (the per-node label histogram has n_nodes x n_labels entries with
+n_nodes <= 4 n / leaf_size + 3).
 """
 
 import numpy as np
@@ -16,12 +20,14 @@ from infocontrol._kernels import JIT
 
 
 @njit(**JIT)
-def build_tree(X, labels, n_labels, leaf_size):
-    """KD-tree over the rows of X (float64[:, ::1]) with labels in [0, n_labels).
+def build_tree(X, n_split, labels, n_labels, leaf_size):
+    """KD-tree over the rows of X (float64[:, ::1]) on its first ``n_split`` columns.
 
-    Returns (points, point_labels, start, stop, left, lo, hi, hist): the rows reordered so that
-    node ``v`` holds points[start[v]:stop[v]]; ``left[v]`` is its first child (the second is
-    ``left[v] + 1``) or -1 for a leaf; lo/hi its bounding box; hist[v, c] its points of label c.
+    The other columns ride along with their rows (the displacement, checked point by point).
+    Returns (points, point_labels, order, start, stop, left, lo, hi, hist): the rows reordered,
+    ``points = X[order]``, so that node ``v`` holds points[start[v]:stop[v]]; ``left[v]`` is its
+    first child (the second is ``left[v] + 1``) or -1 for a leaf; lo/hi its bounding box on the
+    first ``n_split`` columns; hist[v, c] its points of label c (labels in [0, n_labels)).
     """
     n, d = X.shape
     max_nodes = 4 * (n // leaf_size) + 3
@@ -29,8 +35,8 @@ def build_tree(X, labels, n_labels, leaf_size):
     start = np.empty(max_nodes, dtype=np.int64)
     stop = np.empty(max_nodes, dtype=np.int64)
     left = np.full(max_nodes, -1, dtype=np.int64)
-    lo = np.empty((max_nodes, d))
-    hi = np.empty((max_nodes, d))
+    lo = np.empty((max_nodes, n_split))
+    hi = np.empty((max_nodes, n_split))
     start[0] = 0
     stop[0] = n
     n_nodes = 1
@@ -41,12 +47,12 @@ def build_tree(X, labels, n_labels, leaf_size):
         top -= 1
         v = stack[top]
         a, b = start[v], stop[v]
-        for t in range(d):
+        for t in range(n_split):
             lo[v, t] = np.inf
             hi[v, t] = -np.inf
         for j in range(a, b):
             row = order[j]
-            for t in range(d):
+            for t in range(n_split):
                 x = X[row, t]
                 if x < lo[v, t]:
                     lo[v, t] = x
@@ -56,7 +62,7 @@ def build_tree(X, labels, n_labels, leaf_size):
             continue
         dim = 0
         width = -1.0
-        for t in range(d):
+        for t in range(n_split):
             if hi[v, t] - lo[v, t] > width:
                 width = hi[v, t] - lo[v, t]
                 dim = t
@@ -88,6 +94,7 @@ def build_tree(X, labels, n_labels, leaf_size):
     return (
         points,
         point_labels,
+        order,
         start[:n_nodes].copy(),
         stop[:n_nodes].copy(),
         left[:n_nodes].copy(),
@@ -98,18 +105,30 @@ def build_tree(X, labels, n_labels, leaf_size):
 
 
 @njit(**JIT)
-def count_in_boxes(tree, queries, query_labels, radii, out_all, out_same, first, last):
-    """For queries[first:last]: tree points strictly within ``radii`` in the max norm.
+def count_balls(tree, n_split, point_groups, rows, radii, out_joint, out_all, out_same, first, last):
+    """The three Frenzel-Pompe counts of the tree's own points ``rows[first:last]``.
 
-    ``out_all[i]`` counts them all, ``out_same[i]`` those with label ``query_labels[i]``
-    (a query point that is itself in the tree counts itself).
+    For the point at tree position ``row = rows[i]`` and radius ``r = radii[i]``, with counts
+    that include the point itself and use strict inequalities in the max norm:
+    ``out_all[i]``: points within r on the first ``n_split`` columns (the state ball);
+    ``out_same[i]``: those with the point's label; ``out_joint[i]``: those with the point's
+    group (``point_groups``, in tree order) that are also within r on the other columns (the
+    joint ball). One traversal serves all three: the joint ball is a subset of the state ball,
+    and a node inside the state ball adds its totals and has only its points' other columns
+    checked. The point tests have no early exit (branch-free loops are faster here).
     """
-    points, point_labels, start, stop, left, lo, hi, hist = tree
+    points, point_labels, _, start, stop, left, lo, hi, hist = tree
     d = points.shape[1]
     stack = np.empty(256, dtype=np.int64)
+    q = np.empty(d)
     for i in range(first, last):
+        row = rows[i]
         r = radii[i]
-        lab = query_labels[i]
+        for t in range(d):
+            q[t] = points[row, t]
+        lab = point_labels[row]
+        grp = point_groups[row]
+        n_joint = 0
         n_all = 0
         n_same = 0
         stack[0] = 0
@@ -119,35 +138,42 @@ def count_in_boxes(tree, queries, query_labels, radii, out_all, out_same, first,
             v = stack[top]
             outside = False
             inside = True
-            # differences, as in the leaf test, so that rounding cannot disagree with it
-            for t in range(d):
-                q = queries[i, t]
-                if lo[v, t] - q >= r or q - hi[v, t] >= r:
+            # differences, as in the point test, so that rounding cannot disagree with it
+            for t in range(n_split):
+                if lo[v, t] - q[t] >= r or q[t] - hi[v, t] >= r:
                     outside = True
                     break
-                if q - lo[v, t] >= r or hi[v, t] - q >= r:
+                if q[t] - lo[v, t] >= r or hi[v, t] - q[t] >= r:
                     inside = False
             if outside:
                 continue
             if inside:
                 n_all += stop[v] - start[v]
                 n_same += hist[v, lab]
+                for j in range(start[v], stop[v]):
+                    if point_groups[j] == grp:
+                        within = True
+                        for t in range(n_split, d):
+                            within &= abs(points[j, t] - q[t]) < r
+                        n_joint += within
                 continue
             if left[v] < 0:
                 for j in range(start[v], stop[v]):
                     within = True
-                    for t in range(d):
-                        if abs(points[j, t] - queries[i, t]) >= r:
-                            within = False
-                            break
+                    for t in range(n_split):
+                        within &= abs(points[j, t] - q[t]) < r
                     if within:
                         n_all += 1
-                        if point_labels[j] == lab:
-                            n_same += 1
+                        n_same += point_labels[j] == lab
+                        if point_groups[j] == grp:
+                            for t in range(n_split, d):
+                                within &= abs(points[j, t] - q[t]) < r
+                            n_joint += within
                 continue
             stack[top] = left[v]
             stack[top + 1] = left[v] + 1
             top += 2
+        out_joint[i] = n_joint
         out_all[i] = n_all
         out_same[i] = n_same
 
