@@ -99,14 +99,12 @@ def _terms(x, delta, state_code, joint_code, actions, n_actions, k, standardize,
     for idx in _groups(state_code):
         if not kept[idx].any():
             continue
-        tree = _kk.build_tree(z[idx], d_state, actions[idx], n_actions, _LEAF)
-        members = idx[tree[2]]  # the samples in tree order
+        tree = _kk.build_tree(z[idx], d_state, actions[idx], n_actions, joint_code[idx], _LEAF)
+        members = idx[tree[3]]  # the samples in tree order
         rows = np.flatnonzero(kept[members])  # queries in tree order: neighbours in cache
         q = members[rows]
         out = [np.empty(q.size, dtype=np.int64) for _ in range(3)]
-        chunks.map(
-            _kk.count_balls, q.size, tree, d_state, joint_code[members], rows, radius[q], *out
-        )
+        chunks.map(_kk.count_balls, q.size, tree, d_state, rows, radius[q], *out)
         m[q], n_state[q], n_same_state[q] = out
     terms = np.full(n, np.nan)
     terms[kept] = _kk.frenzel_pompe_terms(k_used[kept], m[kept], n_same_state[kept], n_state[kept])

@@ -65,10 +65,10 @@ def test_count_kernel_equals_brute_force_with_ties_at_the_radius(leaf):
     labels = gen.integers(0, 3, n)
     groups = gen.integers(0, 2, n)
     radii = gen.integers(1, 5, n) * 0.25
-    tree = kk.build_tree(z, d_state, labels, 3, leaf)
-    order = tree[2]
+    tree = kk.build_tree(z, d_state, labels, 3, groups, leaf)
+    order = tree[3]
     out = [np.empty(n, dtype=np.int64) for _ in range(3)]
-    kk.count_balls(tree, d_state, groups[order], np.arange(n), radii[order], *out, 0, n)
+    kk.count_balls(tree, d_state, np.arange(n), radii[order], *out, 0, n)
     state = (np.abs(z[:, None, :d_state] - z[None, :, :d_state]) < radii[:, None, None]).all(2)
     joint = state & (np.abs(z[:, None, d_state:] - z[None, :, d_state:]) < radii[:, None, None]).all(2)
     want_joint = (joint & (groups[:, None] == groups[None])).sum(1)

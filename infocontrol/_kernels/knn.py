@@ -20,14 +20,17 @@ from infocontrol._kernels import JIT
 
 
 @njit(**JIT)
-def build_tree(X, n_split, labels, n_labels, leaf_size):
-    """KD-tree over the rows of X (float64[:, ::1]) on its first ``n_split`` columns.
+def build_tree(X, n_split, labels, n_labels, groups, leaf_size):
+    """KD-tree over the rows of X (float64[:, ::1]), split on its first ``n_split`` columns.
 
-    The other columns ride along with their rows (the displacement, checked point by point).
-    Returns (points, point_labels, order, start, stop, left, lo, hi, hist): the rows reordered,
-    ``points = X[order]``, so that node ``v`` holds points[start[v]:stop[v]]; ``left[v]`` is its
-    first child (the second is ``left[v] + 1``) or -1 for a leaf; lo/hi its bounding box on the
-    first ``n_split`` columns; hist[v, c] its points of label c (labels in [0, n_labels)).
+    The other columns (the displacement) ride along with their rows; every node has a
+    bounding box on all columns. ``labels`` (the action, in [0, n_labels)) are counted per node;
+    ``groups`` (the categories of (s, s'), any int64) are only recorded as a node's single
+    group, or -1 if it holds several. Returns (points, point_labels, point_groups, order,
+    start, stop, left, lo, hi, hist, pure): the rows reordered, ``points = X[order]``, so that
+    node ``v`` holds points[start[v]:stop[v]]; ``left[v]`` is its first child (the second is
+    ``left[v] + 1``) or -1 for a leaf; lo/hi its bounding box; hist[v, c] its points of label
+    c; pure[v] its group or -1.
     """
     n, d = X.shape
     max_nodes = 4 * (n // leaf_size) + 3
@@ -35,8 +38,8 @@ def build_tree(X, n_split, labels, n_labels, leaf_size):
     start = np.empty(max_nodes, dtype=np.int64)
     stop = np.empty(max_nodes, dtype=np.int64)
     left = np.full(max_nodes, -1, dtype=np.int64)
-    lo = np.empty((max_nodes, n_split))
-    hi = np.empty((max_nodes, n_split))
+    lo = np.empty((max_nodes, d))
+    hi = np.empty((max_nodes, d))
     start[0] = 0
     stop[0] = n
     n_nodes = 1
@@ -47,12 +50,12 @@ def build_tree(X, n_split, labels, n_labels, leaf_size):
         top -= 1
         v = stack[top]
         a, b = start[v], stop[v]
-        for t in range(n_split):
+        for t in range(d):
             lo[v, t] = np.inf
             hi[v, t] = -np.inf
         for j in range(a, b):
             row = order[j]
-            for t in range(n_split):
+            for t in range(d):
                 x = X[row, t]
                 if x < lo[v, t]:
                     lo[v, t] = x
@@ -66,7 +69,7 @@ def build_tree(X, n_split, labels, n_labels, leaf_size):
             if hi[v, t] - lo[v, t] > width:
                 width = hi[v, t] - lo[v, t]
                 dim = t
-        if width <= 0.0:  # identical points: one leaf
+        if width <= 0.0:  # identical states: one leaf
             continue
         seg = order[a:b]
         values = np.empty(b - a)
@@ -84,16 +87,23 @@ def build_tree(X, n_split, labels, n_labels, leaf_size):
         top += 2
     points = np.empty((n, d))
     point_labels = np.empty(n, dtype=np.int64)
+    point_groups = np.empty(n, dtype=np.int64)
     for j in range(n):
         points[j] = X[order[j]]
         point_labels[j] = labels[order[j]]
+        point_groups[j] = groups[order[j]]
     hist = np.zeros((n_nodes, n_labels), dtype=np.int64)
+    pure = np.empty(n_nodes, dtype=np.int64)
     for v in range(n_nodes):
+        pure[v] = point_groups[start[v]]
         for j in range(start[v], stop[v]):
             hist[v, point_labels[j]] += 1
+            if point_groups[j] != pure[v]:
+                pure[v] = -1
     return (
         points,
         point_labels,
+        point_groups,
         order,
         start[:n_nodes].copy(),
         stop[:n_nodes].copy(),
@@ -101,25 +111,27 @@ def build_tree(X, n_split, labels, n_labels, leaf_size):
         lo[:n_nodes].copy(),
         hi[:n_nodes].copy(),
         hist,
+        pure,
     )
 
 
 @njit(**JIT)
-def count_balls(tree, n_split, point_groups, rows, radii, out_joint, out_all, out_same, first, last):
+def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first, last):
     """The three Frenzel-Pompe counts of the tree's own points ``rows[first:last]``.
 
     For the point at tree position ``row = rows[i]`` and radius ``r = radii[i]``, with counts
     that include the point itself and use strict inequalities in the max norm:
     ``out_all[i]``: points within r on the first ``n_split`` columns (the state ball);
     ``out_same[i]``: those with the point's label; ``out_joint[i]``: those with the point's
-    group (``point_groups``, in tree order) that are also within r on the other columns (the
-    joint ball). One traversal serves all three: the joint ball is a subset of the state ball,
-    and a node inside the state ball adds its totals and has only its points' other columns
-    checked. The point tests have no early exit (branch-free loops are faster here).
+    group that are also within r on the other columns (the joint ball). One traversal serves
+    all three: the joint ball is a subset of the state ball, so below a node inside the state
+    ball only the other columns are tested, node by node (a node of one group inside the
+    joint box adds its size). The point tests have no early exit (faster here).
     """
-    points, point_labels, _, start, stop, left, lo, hi, hist = tree
+    points, point_labels, point_groups, _, start, stop, left, lo, hi, hist, pure = tree
     d = points.shape[1]
     stack = np.empty(256, dtype=np.int64)
+    inner = np.empty(256, dtype=np.int64)
     q = np.empty(d)
     for i in range(first, last):
         row = rows[i]
@@ -150,12 +162,38 @@ def count_balls(tree, n_split, point_groups, rows, radii, out_joint, out_all, ou
             if inside:
                 n_all += stop[v] - start[v]
                 n_same += hist[v, lab]
-                for j in range(start[v], stop[v]):
-                    if point_groups[j] == grp:
-                        within = True
-                        for t in range(n_split, d):
-                            within &= abs(points[j, t] - q[t]) < r
-                        n_joint += within
+                # the joint ball below v: only the displacement columns decide
+                inner[0] = v
+                n_inner = 1
+                while n_inner > 0:
+                    n_inner -= 1
+                    u = inner[n_inner]
+                    if pure[u] >= 0 and pure[u] != grp:
+                        continue
+                    outside = False
+                    inside = True
+                    for t in range(n_split, d):
+                        if lo[u, t] - q[t] >= r or q[t] - hi[u, t] >= r:
+                            outside = True
+                            break
+                        if q[t] - lo[u, t] >= r or hi[u, t] - q[t] >= r:
+                            inside = False
+                    if outside:
+                        continue
+                    if inside and pure[u] == grp:
+                        n_joint += stop[u] - start[u]
+                        continue
+                    if left[u] < 0:
+                        for j in range(start[u], stop[u]):
+                            if point_groups[j] == grp:
+                                within = True
+                                for t in range(n_split, d):
+                                    within &= abs(points[j, t] - q[t]) < r
+                                n_joint += within
+                        continue
+                    inner[n_inner] = left[u]
+                    inner[n_inner + 1] = left[u] + 1
+                    n_inner += 2
                 continue
             if left[v] < 0:
                 for j in range(start[v], stop[v]):
