@@ -59,6 +59,13 @@ def load_grid(results: Path):
     scale = scale if scale in rt.PRESETS else "paper"
     cfg = rt.make_config(scale, out=str(results), world=world or "v1")
     store = UnitStore(results / "units")
+    # 'knn' is an extra estimate computed afterwards: its MI units have keys of their own (the
+    # estimate list is part of the key) and the same cell estimates. Once all are stored, they
+    # replace the MI units, and Table 1 gains the knn column.
+    with_knn = rt.dataclasses.replace(cfg, estimates=(*cfg.estimates, "knn"))
+    knn_units = [u for u in rt.build_units(with_knn) if u["kind"] != "learn"]
+    if "knn" not in cfg.estimates and all(store.check(u) == "ok" for u in knn_units):
+        cfg = with_knn
     units = rt.build_units(cfg)
     done = [u for u in units if store.check(u) == "ok"]  # stored and verified
     mi_per_run = 1 if cfg.tessellation == "shared" else len(cfg.frames)
@@ -99,12 +106,16 @@ def regenerate(results: Path) -> str:
         cfg, mi, learn = load(results)
     summary = rt.summarize(cfg, mi, learn)
     rel_root = results.relative_to(ROOT)
-    command = (
-        f"`.venv/bin/python examples/reproduce_table1.py --scale {cfg.scale}"
+    base = (
+        f".venv/bin/python examples/reproduce_table1.py --scale {cfg.scale}"
         + ("" if cfg.world == "v1" else f" --world {cfg.world}")
-        + f" --out {rel_root}` "
-        f"(the results), then `.venv/bin/python paper/make_paper.py` (this table)"
+        + f" --out {rel_root}"
     )
+    command = f"`{base}`"
+    if "knn" in cfg.estimates:  # the kNN MI units were computed by a second invocation
+        cells = " ".join(e for e in cfg.estimates if e != "knn")
+        command += f" and `{base} --only mi --estimates {cells} knn`"
+    command += " (the results), then `.venv/bin/python paper/make_paper.py` (this table)"
     table = rt.table1_markdown(summary, command=command)
     core_hours = (float(mi["seconds"].sum()) + float(learn["seconds"].sum())) / 3600
     note = (note + " " if note else "") + (

@@ -81,3 +81,33 @@ def test_current_code_recomputes_a_committed_learning_unit_exactly(capsys):
     # RBF cache, must equal the stored one, value by value.
     assert verify_units.main(["--kind", "learn", "--count", "1"]) == 0
     assert "1 of 1 units identical" in capsys.readouterr().out
+
+
+def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_path):
+    # kNN MI units are extra units (the estimate list is part of their keys); make_paper.py
+    # keeps the stored grid's table until all of them are there, then shows the knn column
+    # with the same cell estimates.
+    import warnings
+
+    from infocontrol.exceptions import UndersampledWarning
+
+    out = tmp_path / "smoke"
+    cfg = rt.make_config("smoke", out=str(out), jobs=1, progress=False)
+    rt.run(cfg)
+    plain = make_paper.load_grid(out)
+    assert "knn" not in plain[0].estimates
+    knn = rt.make_config(
+        "smoke", out=str(out), jobs=1, progress=False, only="mi", mi_runs=1,
+        estimates=(*cfg.estimates, "knn"),
+    )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UndersampledWarning)
+        rt.run(knn)  # one of the two MI runs: not yet
+        assert "knn" not in make_paper.load_grid(out)[0].estimates
+        rt.run(rt.dataclasses.replace(knn, mi_runs=cfg.mi_runs))
+    got_cfg, mi, learn, note = make_paper.load_grid(out)
+    assert note == "" and list(mi.estimate.values) == [*cfg.estimates, "knn"]
+    cells = mi.expected_mutual_information.sel(estimate=list(cfg.estimates))
+    assert cells.identical(plain[1].expected_mutual_information)
+    assert learn.equals(plain[2])  # the data; the config attribute lists the estimates
+    assert np.isfinite(mi.expected_mutual_information.sel(estimate="knn")).all()
