@@ -116,6 +116,19 @@ def build_tree(X, n_split, labels, n_labels, groups, leaf_size):
 
 
 @njit(**JIT)
+def _box(lo, hi, v, q, r, first, last):
+    """Node v against the box of half-width r around q on columns [first, last): 0 outside,
+    1 overlapping, 2 inside. Differences, as in the point test, so rounding cannot disagree."""
+    inside = True
+    for t in range(first, last):
+        if lo[v, t] - q[t] >= r or q[t] - hi[v, t] >= r:
+            return 0
+        if q[t] - lo[v, t] >= r or hi[v, t] - q[t] >= r:
+            inside = False
+    return 2 if inside else 1
+
+
+@njit(**JIT)
 def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first, last):
     """The three Frenzel-Pompe counts of the tree's own points ``rows[first:last]``.
 
@@ -148,18 +161,10 @@ def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first,
         while top > 0:
             top -= 1
             v = stack[top]
-            outside = False
-            inside = True
-            # differences, as in the point test, so that rounding cannot disagree with it
-            for t in range(n_split):
-                if lo[v, t] - q[t] >= r or q[t] - hi[v, t] >= r:
-                    outside = True
-                    break
-                if q[t] - lo[v, t] >= r or hi[v, t] - q[t] >= r:
-                    inside = False
-            if outside:
+            where = _box(lo, hi, v, q, r, 0, n_split)
+            if where == 0:
                 continue
-            if inside:
+            if where == 2:
                 n_all += stop[v] - start[v]
                 n_same += hist[v, lab]
                 # the joint ball below v: only the displacement columns decide
@@ -170,17 +175,10 @@ def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first,
                     u = inner[n_inner]
                     if pure[u] >= 0 and pure[u] != grp:
                         continue
-                    outside = False
-                    inside = True
-                    for t in range(n_split, d):
-                        if lo[u, t] - q[t] >= r or q[t] - hi[u, t] >= r:
-                            outside = True
-                            break
-                        if q[t] - lo[u, t] >= r or hi[u, t] - q[t] >= r:
-                            inside = False
-                    if outside:
+                    where = _box(lo, hi, u, q, r, n_split, d)
+                    if where == 0:
                         continue
-                    if inside and pure[u] == grp:
+                    if where == 2 and pure[u] == grp:
                         n_joint += stop[u] - start[u]
                         continue
                     if left[u] < 0:
