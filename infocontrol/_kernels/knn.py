@@ -129,6 +129,15 @@ def _box(lo, hi, v, q, r, first, last):
 
 
 @njit(**JIT)
+def _within(points, j, q, r, first, last):
+    """Whether point j is strictly within r of q on columns [first, last) (no early exit)."""
+    within = True
+    for t in range(first, last):
+        within &= abs(points[j, t] - q[t]) < r
+    return within
+
+
+@njit(**JIT)
 def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first, last):
     """The three Frenzel-Pompe counts of the tree's own points ``rows[first:last]``.
 
@@ -184,10 +193,7 @@ def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first,
                     if left[u] < 0:
                         for j in range(start[u], stop[u]):
                             if point_groups[j] == grp:
-                                within = True
-                                for t in range(n_split, d):
-                                    within &= abs(points[j, t] - q[t]) < r
-                                n_joint += within
+                                n_joint += _within(points, j, q, r, n_split, d)
                         continue
                     inner[n_inner] = left[u]
                     inner[n_inner + 1] = left[u] + 1
@@ -195,16 +201,11 @@ def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first,
                 continue
             if left[v] < 0:
                 for j in range(start[v], stop[v]):
-                    within = True
-                    for t in range(n_split):
-                        within &= abs(points[j, t] - q[t]) < r
-                    if within:
+                    if _within(points, j, q, r, 0, n_split):
                         n_all += 1
                         n_same += point_labels[j] == lab
                         if point_groups[j] == grp:
-                            for t in range(n_split, d):
-                                within &= abs(points[j, t] - q[t]) < r
-                            n_joint += within
+                            n_joint += _within(points, j, q, r, n_split, d)
                 continue
             stack[top] = left[v]
             stack[top + 1] = left[v] + 1
