@@ -1,12 +1,16 @@
 """Counting kernels of the k-nearest-neighbour control information (numba, private).
 
-A static KD-tree over the points of one exact-match group (median splits on the widest
-dimension, a bounding box per node and, per node, how many of its points carry each label).
-The count kernel answers, for every query point, how many tree points lie strictly inside the
-max-norm ball (an axis-aligned box) of the query's own radius, and how many of those share the
-query's label: nodes inside the box add their totals without visiting their points, nodes
-outside it are skipped. Memory is linear in the points (the per-node label histogram has
-n_nodes x n_labels entries with n_nodes <= 4 n / leaf_size + 3).
+A static KD-tree over the samples of one exact-match group of states, split on the state
+columns only (median splits on the widest one, a bounding box per node on those columns and, per
+node, how many of its points carry each action); the displacement columns ride along with their
+rows. The count kernel answers, for every sample in the tree, the three Frenzel-Pompe counts in
+one traversal: the samples strictly inside the max-norm ball of its own radius projected on the
+state (an axis-aligned box: nodes inside it add their totals without visiting their points,
+nodes outside it are skipped), those of its action, and, among them, those of its categories of
+(s, s') whose displacement is within the radius too (the joint ball lies in the projection's
+cylinder, so they are found by checking the displacement of the points already inside). Memory
+is linear in the points (the per-node label histogram has n_nodes x n_labels entries with
+n_nodes <= 4 n / leaf_size + 3).
 """
 
 import numpy as np
@@ -16,12 +20,17 @@ from infocontrol._kernels import JIT
 
 
 @njit(**JIT)
-def build_tree(X, labels, n_labels, leaf_size):
-    """KD-tree over the rows of X (float64[:, ::1]) with labels in [0, n_labels).
+def build_tree(X, n_split, labels, n_labels, groups, leaf_size):
+    """KD-tree over the rows of X (float64[:, ::1]), split on its first ``n_split`` columns.
 
-    Returns (points, point_labels, start, stop, left, lo, hi, hist): the rows reordered so that
+    The other columns (the displacement) ride along with their rows; every node has a
+    bounding box on all columns. ``labels`` (the action, in [0, n_labels)) are counted per node;
+    ``groups`` (the categories of (s, s'), any int64) are only recorded as a node's single
+    group, or -1 if it holds several. Returns (points, point_labels, point_groups, order,
+    start, stop, left, lo, hi, hist, pure): the rows reordered, ``points = X[order]``, so that
     node ``v`` holds points[start[v]:stop[v]]; ``left[v]`` is its first child (the second is
-    ``left[v] + 1``) or -1 for a leaf; lo/hi its bounding box; hist[v, c] its points of label c.
+    ``left[v] + 1``) or -1 for a leaf; lo/hi its bounding box; hist[v, c] its points of label
+    c; pure[v] its group or -1.
     """
     n, d = X.shape
     max_nodes = 4 * (n // leaf_size) + 3
@@ -56,11 +65,11 @@ def build_tree(X, labels, n_labels, leaf_size):
             continue
         dim = 0
         width = -1.0
-        for t in range(d):
+        for t in range(n_split):
             if hi[v, t] - lo[v, t] > width:
                 width = hi[v, t] - lo[v, t]
                 dim = t
-        if width <= 0.0:  # identical points: one leaf
+        if width <= 0.0:  # identical states: one leaf
             continue
         seg = order[a:b]
         values = np.empty(b - a)
@@ -78,38 +87,82 @@ def build_tree(X, labels, n_labels, leaf_size):
         top += 2
     points = np.empty((n, d))
     point_labels = np.empty(n, dtype=np.int64)
+    point_groups = np.empty(n, dtype=np.int64)
     for j in range(n):
         points[j] = X[order[j]]
         point_labels[j] = labels[order[j]]
+        point_groups[j] = groups[order[j]]
     hist = np.zeros((n_nodes, n_labels), dtype=np.int64)
+    pure = np.empty(n_nodes, dtype=np.int64)
     for v in range(n_nodes):
+        pure[v] = point_groups[start[v]]
         for j in range(start[v], stop[v]):
             hist[v, point_labels[j]] += 1
+            if point_groups[j] != pure[v]:
+                pure[v] = -1
     return (
         points,
         point_labels,
+        point_groups,
+        order,
         start[:n_nodes].copy(),
         stop[:n_nodes].copy(),
         left[:n_nodes].copy(),
         lo[:n_nodes].copy(),
         hi[:n_nodes].copy(),
         hist,
+        pure,
     )
 
 
 @njit(**JIT)
-def count_in_boxes(tree, queries, query_labels, radii, out_all, out_same, first, last):
-    """For queries[first:last]: tree points strictly within ``radii`` in the max norm.
+def _box(lo, hi, v, q, r, first, last):
+    """Node v against the box of half-width r around q on columns [first, last): 0 outside,
+    1 overlapping, 2 inside. Differences, as in the point test, so rounding cannot disagree."""
+    inside = True
+    for t in range(first, last):
+        if lo[v, t] - q[t] >= r or q[t] - hi[v, t] >= r:
+            return 0
+        if q[t] - lo[v, t] >= r or hi[v, t] - q[t] >= r:
+            inside = False
+    return 2 if inside else 1
 
-    ``out_all[i]`` counts them all, ``out_same[i]`` those with label ``query_labels[i]``
-    (a query point that is itself in the tree counts itself).
+
+@njit(**JIT)
+def _within(points, j, q, r, first, last):
+    """Whether point j is strictly within r of q on columns [first, last) (no early exit)."""
+    within = True
+    for t in range(first, last):
+        within &= abs(points[j, t] - q[t]) < r
+    return within
+
+
+@njit(**JIT)
+def count_balls(tree, n_split, rows, radii, out_joint, out_all, out_same, first, last):
+    """The three Frenzel-Pompe counts of the tree's own points ``rows[first:last]``.
+
+    For the point at tree position ``row = rows[i]`` and radius ``r = radii[i]``, with counts
+    that include the point itself and use strict inequalities in the max norm:
+    ``out_all[i]``: points within r on the first ``n_split`` columns (the state ball);
+    ``out_same[i]``: those with the point's label; ``out_joint[i]``: those with the point's
+    group that are also within r on the other columns (the joint ball). One traversal serves
+    all three: the joint ball is a subset of the state ball, so below a node inside the state
+    ball only the other columns are tested, node by node (a node of one group inside the
+    joint box adds its size). The point tests have no early exit (faster here).
     """
-    points, point_labels, start, stop, left, lo, hi, hist = tree
+    points, point_labels, point_groups, _, start, stop, left, lo, hi, hist, pure = tree
     d = points.shape[1]
     stack = np.empty(256, dtype=np.int64)
+    inner = np.empty(256, dtype=np.int64)
+    q = np.empty(d)
     for i in range(first, last):
+        row = rows[i]
         r = radii[i]
-        lab = query_labels[i]
+        for t in range(d):
+            q[t] = points[row, t]
+        lab = point_labels[row]
+        grp = point_groups[row]
+        n_joint = 0
         n_all = 0
         n_same = 0
         stack[0] = 0
@@ -117,37 +170,47 @@ def count_in_boxes(tree, queries, query_labels, radii, out_all, out_same, first,
         while top > 0:
             top -= 1
             v = stack[top]
-            outside = False
-            inside = True
-            # differences, as in the leaf test, so that rounding cannot disagree with it
-            for t in range(d):
-                q = queries[i, t]
-                if lo[v, t] - q >= r or q - hi[v, t] >= r:
-                    outside = True
-                    break
-                if q - lo[v, t] >= r or hi[v, t] - q >= r:
-                    inside = False
-            if outside:
+            where = _box(lo, hi, v, q, r, 0, n_split)
+            if where == 0:
                 continue
-            if inside:
+            if where == 2:
                 n_all += stop[v] - start[v]
                 n_same += hist[v, lab]
+                # the joint ball below v: only the displacement columns decide
+                inner[0] = v
+                n_inner = 1
+                while n_inner > 0:
+                    n_inner -= 1
+                    u = inner[n_inner]
+                    if pure[u] >= 0 and pure[u] != grp:
+                        continue
+                    where = _box(lo, hi, u, q, r, n_split, d)
+                    if where == 0:
+                        continue
+                    if where == 2 and pure[u] == grp:
+                        n_joint += stop[u] - start[u]
+                        continue
+                    if left[u] < 0:
+                        for j in range(start[u], stop[u]):
+                            if point_groups[j] == grp:
+                                n_joint += _within(points, j, q, r, n_split, d)
+                        continue
+                    inner[n_inner] = left[u]
+                    inner[n_inner + 1] = left[u] + 1
+                    n_inner += 2
                 continue
             if left[v] < 0:
                 for j in range(start[v], stop[v]):
-                    within = True
-                    for t in range(d):
-                        if abs(points[j, t] - queries[i, t]) >= r:
-                            within = False
-                            break
-                    if within:
+                    if _within(points, j, q, r, 0, n_split):
                         n_all += 1
-                        if point_labels[j] == lab:
-                            n_same += 1
+                        n_same += point_labels[j] == lab
+                        if point_groups[j] == grp:
+                            n_joint += _within(points, j, q, r, n_split, d)
                 continue
             stack[top] = left[v]
             stack[top + 1] = left[v] + 1
             top += 2
+        out_joint[i] = n_joint
         out_all[i] = n_all
         out_same[i] = n_same
 
