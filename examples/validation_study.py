@@ -120,7 +120,6 @@ def make_env(unit: dict):
 
 def distinct_actions(env) -> int:
     """Distinct base actions of the set: a repeated force or move adds no control."""
-    env = getattr(env, "unwrapped_action_set", env)
     for attribute in ("actions", "moves"):  # ParameterActionSet's values, GridWorldEnv's moves
         values = getattr(env, attribute, None)
         if values is not None:

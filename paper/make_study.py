@@ -170,9 +170,8 @@ def tables(protocol, pred, res, missing, command) -> str:
               "| predictor | domains | mean rho [95% CI] | p (rho > 0) | primary − predictor "
               "[95% CI] | verdict |", "|---|---|---|---|---|---|"]  # fmt: skip
     for name, (pl, doms) in res["pooled"].items():
-        diff = ""
-        verdict = ""
-        if name in res["diffs"] and name not in ("primary",):
+        diff = verdict = ""
+        if name in res["diffs"]:  # every predictor but the composite "primary" row
             d, ci, _ = res["diffs"][name]
             diff = f"{_f(d)} {_ci(ci)}"
             if all(res["primary"][x] == name for x in doms):
