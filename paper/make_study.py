@@ -146,6 +146,19 @@ def as_dataset(res) -> xr.Dataset:
     return ds
 
 
+def cost(results: Path, pred, learn) -> str:
+    """What the results cost: the wall time of every part in ``runs.jsonl`` (each invocation of
+    the study script leaves a line) and the units' own compute time."""
+    log = results / "runs.jsonl"
+    parts = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
+    wall = sum(p["wall_seconds"] for p in parts)
+    core = float(pred["seconds"].sum()) + float(learn["seconds"].sum())  # NaN-free: sum skips
+    executors = sorted({p["executor"] for p in parts})
+    return (f"Wall time: {wall / 3600:.2f} h in {len(parts)} part(s) of `runs.jsonl` "
+            f"({', '.join(executors) or 'no record'}); the {pred.sizes['action_set']} action sets' "
+            f"units computed for {core / 3600:.2f} core-hours (the sum of their `seconds`).")
+
+
 def _f(v, digits=2):
     return "–" if v is None or not np.isfinite(v) else f"{v:+.{digits}f}"
 
@@ -158,9 +171,9 @@ def _p(p):
     return "–" if p is None or not np.isfinite(p) else (f"{p:.4f}" if p >= 1e-4 else f"{p:.1e}")
 
 
-def tables(protocol, pred, res, missing, command) -> str:
+def tables(protocol, pred, res, missing, command, spent="") -> str:
     """The generated markdown: H1-H3, per-domain correlations, per-action-set values."""
-    lines = [f"Produced by `{command}`."]
+    lines = [f"Produced by `{command}`." + (f" {spent}" if spent else "")]
     if missing:
         lines.append(f"\n**Partial:** domains {', '.join(missing)} are still running; the "
                      "pooled results below are over the finished domains only.")  # fmt: skip
@@ -312,7 +325,8 @@ def main(argv=None) -> int:
         warnings.simplefilter("ignore", RuntimeWarning)  # SEMs of single runs at tiny scales
         res = analyse(protocol, pred, learn)
     rel = results.relative_to(ROOT) if results.is_relative_to(ROOT) else results
-    text = tables(protocol, pred, res, missing, f"python paper/make_study.py --results {rel}")
+    text = tables(protocol, pred, res, missing, f"python paper/make_study.py --results {rel}",
+                  cost(results, pred, learn))  # fmt: skip
     (results / "study.md").write_text(text)
     as_dataset(res).to_netcdf(results / "analysis.nc")
     if not args.no_figures:

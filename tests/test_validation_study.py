@@ -185,6 +185,9 @@ def test_make_study_tables_are_deterministic(smoke):
     assert (out / "study.md").read_text() == first
     for heading in ("H1 and H3", "H2: per domain", "Every predictor", "Per action set"):
         assert heading in first
+    parts = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    hours = sum(p["wall_seconds"] for p in parts) / 3600
+    assert f"Wall time: {hours:.2f} h in {len(parts)} part(s)" in first  # what the run cost
     assert (out / "study_summary.png").exists() and (out / "study_gridworld.png").exists()
     analysis = xr.load_dataset(out / "analysis.nc")
     assert set(analysis["domain"].values) == {"mediated", "mountain_car", "acrobot", "gridworld"}
