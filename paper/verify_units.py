@@ -2,12 +2,15 @@
 
     python paper/verify_units.py [--scale paper] [--kind mi] [--first 0] [--count N]
     python paper/verify_units.py --results paper/results/paper-v2 --kind learn --count 2
+    python paper/verify_units.py --study [--domain gridworld] --kind learn --count 2
 
 Each selected unit of the grid of ``examples/reproduce_table1.py`` is run again from its
 configuration alone (``domains.mediated.units.run_unit``, in this process) and compared with the
 unit stored under ``paper/results/<scale>/units`` (committed for the paper scale), or under
 ``--results DIR`` (a directory named like the grid: ``paper-v2`` is world v2 at the paper scale);
 every variable but the timings must be identical, and the stored file must match its digest.
+With ``--study`` the units are those of the validation study (``examples/validation_study.py``,
+its grid at the scale its ``runs.jsonl`` records) under ``paper/results/study`` or ``--results``.
 Use it after changing a kernel that should not change results (a faster algorithm, threads), or
 on a new machine. At the paper scale an MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if
 any unit differs or is missing.
@@ -16,6 +19,7 @@ any unit differs or is missing.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -25,6 +29,7 @@ sys.path.insert(0, str(PAPER.parent))
 sys.path.insert(0, str(PAPER.parent / "examples"))
 
 import reproduce_table1 as rt1  # noqa: E402
+import validation_study as vs  # noqa: E402
 
 from domains.mediated.units import run_unit  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
@@ -41,17 +46,33 @@ def main(argv=None) -> int:
     parser.add_argument("--scale", default="paper", help="paper/results/<scale> to check (paper)")
     parser.add_argument("--results", type=Path, default=None,
                         help="directory to check instead, named <scale>[-<world>]")  # fmt: skip
+    parser.add_argument("--study", action="store_true",
+                        help="the validation study's units (default paper/results/study)")
+    parser.add_argument("--domain", default=None, help="with --study: one domain's units only")
     parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
     parser.add_argument("--first", type=int, default=0, help="index of the first unit")
     parser.add_argument("--count", type=int, default=None, help="units to check (all)")
     args = parser.parse_args(argv)
-    results = args.results or PAPER / "results" / args.scale
+    if args.domain is not None and not args.study:
+        parser.error("--domain needs --study")
+    results = args.results or PAPER / "results" / ("study" if args.study else args.scale)
     directory = results / "units"
     if not directory.is_dir():  # UnitStore would create it, and make_paper.py then sees a grid
         print(f"{directory}: no stored units to verify")
         return 1
     store = UnitStore(directory)
-    units = rt1.build_units(rt1.results_config(results))
+    if args.study:
+        protocol = vs.load_protocol()
+        if args.domain is not None and args.domain not in protocol["domains"]:
+            parser.error(f"--domain must be one of {', '.join(protocol['domains'])}; "
+                         f"got {args.domain!r}")  # fmt: skip
+        log = (results / "runs.jsonl").read_text().splitlines()
+        scale = vs.SCALES[json.loads(log[-1])["scale"]]
+        units = vs.build_units(protocol, scale, domains=(args.domain,) if args.domain else ())
+        compute = vs.run_unit
+    else:
+        units = rt1.build_units(rt1.results_config(results))
+        compute = run_unit
     if args.kind != "all":
         units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]
     stop = None if args.count is None else args.first + args.count
@@ -59,8 +80,9 @@ def main(argv=None) -> int:
     bad = 0
     for unit in units:
         name = " ".join(
-            str(unit.get(k))
-            for k in ("kind", "frame", "scenario", "representation", "run")
+            ",".join(unit[k]) if isinstance(unit.get(k), dict) else str(unit.get(k))
+            for k in ("kind", "domain", "action_set", "frame", "scenario", "representation",
+                      "run")  # fmt: skip
             if k in unit
         )
         status = store.check(unit)  # the stored bytes against their digest
@@ -69,7 +91,7 @@ def main(argv=None) -> int:
             bad += 1
             continue
         t = time.perf_counter()
-        diff = differing(run_unit(unit), store.load(unit))
+        diff = differing(compute(unit), store.load(unit))
         bad += bool(diff)
         verdict = f"differs in {', '.join(diff)}" if diff else "identical"
         print(f"{name}: {verdict} ({time.perf_counter() - t:.1f} s)", flush=True)

@@ -85,6 +85,15 @@ def test_current_code_recomputes_a_committed_learning_unit_exactly(capsys):
     assert "1 of 1 units identical" in capsys.readouterr().out
 
 
+def test_current_code_recomputes_committed_study_units_exactly(capsys):
+    # The validation study's units (paper/results/study): the first gridworld MI and learning
+    # units, the cheapest of the study (~2 s together).
+    assert verify_units.main(["--study", "--domain", "gridworld", "--count", "1"]) == 0
+    assert verify_units.main(["--study", "--domain", "gridworld", "--kind", "learn",
+                              "--count", "1"]) == 0  # fmt: skip
+    assert capsys.readouterr().out.count("1 of 1 units identical") == 2
+
+
 def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_path):
     # kNN MI units are extra units (the estimate list is part of their keys); make_paper.py
     # keeps the stored grid's table until all of them are there, then shows the knn column

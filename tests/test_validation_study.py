@@ -193,6 +193,35 @@ def test_make_study_tables_are_deterministic(smoke):
     assert set(analysis["domain"].values) == {"mediated", "mountain_car", "acrobot", "gridworld"}
 
 
+def test_verify_units_recomputes_a_study_and_reports_a_unit_that_differs(smoke, tmp_path, capsys):
+    import shutil
+
+    import verify_units
+
+    from infocontrol.results import UnitStore
+
+    out, _ = smoke
+    argv = ["--study", "--results", str(out), "--domain", "gridworld", "--kind", "all"]
+    assert verify_units.main(argv) == 0
+    text = capsys.readouterr().out
+    assert "mi gridworld" in text and "learn gridworld" in text and "differs" not in text
+    altered = tmp_path / "altered"
+    shutil.copytree(out, altered)
+    unit = next(u for u in vs.build_units(vs.load_protocol(), SMOKE, domains=("gridworld",))
+                if u["kind"] == "mi")  # fmt: skip
+    store = UnitStore(altered / "units")
+    ds = store.load(unit)
+    store.save(unit, ds.assign(predictor_value=ds["predictor_value"] + 1e-12))  # re-digested
+    argv[2] = str(altered)
+    assert verify_units.main([*argv, "--count", "1"]) == 1
+    assert "differs in predictor_value" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exc:
+        verify_units.main(["--study", "--domain", "atlantis"])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit):
+        verify_units.main(["--domain", "gridworld"])  # --domain without --study
+
+
 @pytest.mark.parametrize(
     "argv",
     [
