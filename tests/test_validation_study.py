@@ -193,6 +193,27 @@ def test_make_study_tables_are_deterministic(smoke):
     assert set(analysis["domain"].values) == {"mediated", "mountain_car", "acrobot", "gridworld"}
 
 
+def test_knn_convergence_tabulates_the_estimate_beside_the_noise_free_truth(tmp_path, capsys):
+    conv = _load("knn_convergence", ROOT / "paper" / "study" / "knn_convergence.py")
+    assert conv.entropy_of_values([-1, 0, 1]) == pytest.approx(math.log(3))
+    assert conv.entropy_of_values([-1, 0, 0, 0, 1]) == pytest.approx(
+        -(0.6 * math.log(0.6) + 0.4 * math.log(0.2))
+    )
+    out = tmp_path / "conv.md"
+    argv = ["--sizes", "300", "600", "--sets", "mountain_car/standard", "--out", str(out)]
+    assert conv.main(argv) == 0
+    row = next(line for line in out.read_text().splitlines() if line.startswith("| mountain_car"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == f"{math.log(3):.3f}" and len(cells) == 4
+    assert all(0.0 < float(c) < 1.2 for c in cells[2:])  # estimates, not the truth copied
+    first = out.read_text().splitlines()[1:]  # all but the line with the wall time
+    assert conv.main(argv) == 0 and out.read_text().splitlines()[1:] == first  # seeded
+    for bad in (["--sets", "mountain_car/noisy"], ["--sets", "gridworld/4"], ["--sizes", "5"]):
+        with pytest.raises(SystemExit) as exc:
+            conv.main(bad)
+        assert exc.value.code != 0
+
+
 def test_verify_units_recomputes_a_study_and_reports_a_unit_that_differs(smoke, tmp_path, capsys):
     import shutil
 
