@@ -92,7 +92,8 @@ def main():
     exponent = math.log(p2 / p1) / math.log(n2 / n1)
     peer_full = p2 * (args.n / n2) ** exponent
     truth, se = system.exact_control_information(2 * 10**6, rng=1)
-    print(f"n = {args.n:>7,}: ours {t_full:6.2f} s (M = {v_full:.4f}; exact {truth:.4f} ± {se:.4f})")
+    print(f"n = {args.n:>7,}: ours {t_full:6.2f} s "
+          f"(M = {v_full:.4f}; exact {truth:.4f} ± {se:.4f})")  # fmt: skip
     how = f"extrapolated to n = {args.n:,} (time ~ n^{exponent:.2f} from the two subsamples)"
     if args.peer_full:
         print(f"peer {how}: {peer_full:.0f} s")

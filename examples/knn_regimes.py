@@ -217,7 +217,9 @@ def part_forms(n, n_seeds, n_mc):
                 ]
                 for key, v in enumerate(values):
                     errs[key].append(100 * (v - truth) / truth)
-            cells = " | ".join(f"{np.mean(e):+.1f}% ({np.std(e, ddof=1):.1f})" for e in errs.values())
+            cells = " | ".join(
+                f"{np.mean(e):+.1f}% ({np.std(e, ddof=1):.1f})" for e in errs.values()
+            )
             print(f"| {name} | {label} | {truth:.4f} | {cells} |", flush=True)
 
 

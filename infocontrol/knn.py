@@ -84,7 +84,8 @@ def _terms(x, delta, state_code, joint_code, actions, n_actions, k, standardize,
         if idx.size < 2:
             continue  # a lone (categories, action) sample has no neighbour: left out
         kk = min(k, idx.size - 1)
-        dist = cKDTree(z[idx], leafsize=_LEAF).query(z[idx], k=[kk + 1], p=np.inf, workers=chunks.n_threads)[0]
+        tree = cKDTree(z[idx], leafsize=_LEAF)
+        dist = tree.query(z[idx], k=[kk + 1], p=np.inf, workers=chunks.n_threads)[0]
         radius[idx] = dist[:, 0]
         k_used[idx] = kk
     kept = k_used > 0
@@ -389,7 +390,9 @@ def knn_control_information(
     }
     per_state = xr.Dataset(
         {
-            "visits": ("state", visits, {"long_name": "transitions from the category", "units": "1"}),
+            "visits": (
+                "state", visits, {"long_name": "transitions from the category", "units": "1"}
+            ),  # fmt: skip
             "weight": ("state", weight, {"long_name": "share of the samples used", "units": "1"}),
             "mutual_information": (
                 "state",

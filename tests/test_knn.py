@@ -12,7 +12,6 @@ from infocontrol.exceptions import UndersampledWarning
 from infocontrol.testing import DisplacementSystem, axis_moves
 from tests import naive
 
-
 paper_like = DisplacementSystem.paper_like
 
 
@@ -70,7 +69,8 @@ def test_count_kernel_equals_brute_force_with_ties_at_the_radius(leaf):
     out = [np.empty(n, dtype=np.int64) for _ in range(3)]
     kk.count_balls(tree, d_state, np.arange(n), radii[order], *out, 0, n)
     state = (np.abs(z[:, None, :d_state] - z[None, :, :d_state]) < radii[:, None, None]).all(2)
-    joint = state & (np.abs(z[:, None, d_state:] - z[None, :, d_state:]) < radii[:, None, None]).all(2)
+    near = np.abs(z[:, None, d_state:] - z[None, :, d_state:]) < radii[:, None, None]
+    joint = state & near.all(2)
     want_joint = (joint & (groups[:, None] == groups[None])).sum(1)
     want_same = (state & (labels[:, None] == labels[None])).sum(1)
     assert np.array_equal(out[0], want_joint[order])

@@ -208,8 +208,9 @@ def test_lean_paths_give_the_datasets_of_the_step_path(source, world, eval_cut):
 
         env = make() if source == "env" else make
         agent = _mediated_agent(make(), seed=2)
-        out.append(run_learning(env, agent, total_steps=3000, n_checkpoints=3, eval_episodes=4,
-                                rng=5, progress=False, eval_max_episode_steps=eval_cut))  # fmt: skip
+        out.append(run_learning(env, agent, total_steps=3000, n_checkpoints=3,
+                                eval_episodes=4, rng=5, progress=False,
+                                eval_max_episode_steps=eval_cut))  # fmt: skip
         out[-1].attrs.pop("config")  # holds the env's class name
     assert out[0].identical(out[1])
     assert out[0].identical(out[2])

@@ -346,7 +346,8 @@ def test_no_op_table_steps_are_the_env_steps(world):
             got = b.step_into(action, out)
         assert got == (reward, terminated, truncated), t
         assert out.tobytes() == obs.tobytes(), t
-        assert (b._executed, b._noise, b._steps) == (info["executed_action"], info["noise"], a._steps)
+        expected = (info["executed_action"], info["noise"], a._steps)
+        assert (b._executed, b._noise, b._steps) == expected
         if terminated or truncated:
             assert a.reset()[0].tobytes() == b.reset()[0].tobytes()
         if t == 1500:  # a copy taken after table use continues identically

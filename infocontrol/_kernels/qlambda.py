@@ -136,7 +136,7 @@ def _q_all(theta, idx, val, n, n_actions, q):
             s += r3[b] * v3
             q[b] = s
         j += 4
-    for j in range(j, n):
+    for j in range(j, n):  # noqa: B020 (range is built once: the tail after the blocks)
         base = idx[j] * n_actions
         # Indexing a slice with the range variable lets numba drop the negative-index
         # wraparound check, and LLVM vectorise the loop over actions (2x faster measured).
