@@ -148,7 +148,7 @@ def as_dataset(res) -> xr.Dataset:
 
 def cost(results: Path, pred, learn) -> str:
     """What the results cost: the wall time of every part in ``runs.jsonl`` (each invocation of
-    the study script leaves a line) and the units' own compute time."""
+    the study script leaves a line) and the units' own times."""
     log = results / "runs.jsonl"
     parts = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
     wall = sum(p["wall_seconds"] for p in parts)
@@ -156,7 +156,8 @@ def cost(results: Path, pred, learn) -> str:
     executors = sorted({p["executor"] for p in parts})
     return (f"Wall time: {wall / 3600:.2f} h in {len(parts)} part(s) of `runs.jsonl` "
             f"({', '.join(executors) or 'no record'}); the {pred.sizes['action_set']} action sets' "
-            f"units computed for {core / 3600:.2f} core-hours (the sum of their `seconds`).")
+            f"units took {core / 3600:.2f} h of worker time (the sum of their `seconds`: wall "
+            "time per unit, which also counts the waits for a core of a busy machine).")
 
 
 def _f(v, digits=2):
@@ -175,8 +176,10 @@ def tables(protocol, pred, res, missing, command, spent="") -> str:
     """The generated markdown: H1-H3, per-domain correlations, per-action-set values."""
     lines = [f"Produced by `{command}`." + (f" {spent}" if spent else "")]
     if missing:
-        lines.append(f"\n**Partial:** domains {', '.join(missing)} are still running; the "
-                     "pooled results below are over the finished domains only.")  # fmt: skip
+        which = f"domain {missing[0]} is" if len(missing) == 1 else \
+            f"domains {', '.join(missing)} are"  # fmt: skip
+        lines.append(f"\n**Partial:** {which} still running; the pooled results below are over "
+                     "the finished domains only.")  # fmt: skip
     lines += ["", "**H1 and H3: pooled over domains** (mean of the within-domain Spearman rho; "
               "one-sided stratified permutation p; primary minus predictor, paired bootstrap "
               "95% interval, over the domains where both are defined)", "",
