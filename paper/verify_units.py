@@ -3,6 +3,7 @@
     python paper/verify_units.py [--scale paper] [--kind mi] [--first 0] [--count N]
     python paper/verify_units.py --results paper/results/paper-v2 --kind learn --count 2
     python paper/verify_units.py --study [--domain gridworld] --kind learn --count 2
+    python paper/verify_units.py --knn --count 2      # the MI units with the kNN estimate
 
 Each selected unit of the grid of ``examples/reproduce_table1.py`` is run again from its
 configuration alone (``domains.mediated.units.run_unit``, in this process) and compared with the
@@ -19,6 +20,7 @@ any unit differs or is missing.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -49,12 +51,16 @@ def main(argv=None) -> int:
     parser.add_argument("--study", action="store_true",
                         help="the validation study's units (default paper/results/study)")
     parser.add_argument("--domain", default=None, help="with --study: one domain's units only")
+    parser.add_argument("--knn", action="store_true",
+                        help="the grid's MI units with the kNN estimate added (issue 13)")
     parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
     parser.add_argument("--first", type=int, default=0, help="index of the first unit")
     parser.add_argument("--count", type=int, default=None, help="units to check (all)")
     args = parser.parse_args(argv)
     if args.domain is not None and not args.study:
         parser.error("--domain needs --study")
+    if args.knn and args.study:
+        parser.error("--knn is for a Table 1 grid (the study's units hold their kNN estimate)")
     results = args.results or PAPER / "results" / ("study" if args.study else args.scale)
     directory = results / "units"
     if not directory.is_dir():  # UnitStore would create it, and make_paper.py then sees a grid
@@ -71,7 +77,10 @@ def main(argv=None) -> int:
         units = vs.build_units(protocol, scale, domains=(args.domain,) if args.domain else ())
         compute = vs.run_unit
     else:
-        units = rt1.build_units(rt1.results_config(results))
+        cfg = rt1.results_config(results)
+        if args.knn:  # extra MI units, keyed apart by their estimate list (as make_paper finds)
+            cfg = dataclasses.replace(cfg, estimates=(*cfg.estimates, "knn"))
+        units = rt1.build_units(cfg)
         compute = run_unit
     if args.kind != "all":
         units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]

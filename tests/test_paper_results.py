@@ -122,3 +122,7 @@ def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_pat
     assert cells.identical(plain[1].expected_mutual_information)
     assert learn.equals(plain[2])  # the data; the config attribute lists the estimates
     assert np.isfinite(mi.expected_mutual_information.sel(estimate="knn")).all()
+    # verify_units finds the kNN units the same way and recomputes them
+    assert verify_units.main(["--results", str(out), "--knn", "--count", "1"]) == 0
+    with pytest.raises(SystemExit):
+        verify_units.main(["--knn", "--study"])

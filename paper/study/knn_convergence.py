@@ -41,8 +41,7 @@ DEFAULT_SETS = ["mountain_car/standard", "mountain_car/quarter", "acrobot/standa
 def entropy_of_values(values) -> float:
     """H of the distinct values of a uniformly chosen entry: ln 3 for (-1, 0, 1)."""
     _, counts = np.unique(np.asarray(values, dtype=float), return_counts=True)
-    p = counts / counts.sum()
-    return float(-(p * np.log(p)).sum())
+    return ic.entropy(counts)  # plug-in, nats: the exact entropy of these proportions
 
 
 def check_sets(names, protocol) -> list[tuple[str, str, dict]]:
