@@ -143,15 +143,12 @@ def map_units(
     finally:
         if bar is not None:
             bar.close()
-        if not clean and owned:
-            # Workers first, futures after: when its workers die the pool's manager thread
-            # fails every pending future, and on Python < 3.12 it raises (a stray
-            # InvalidStateError traceback) on one already cancelled (CPython gh-107219).
-            _terminate_workers(pool)
         if not clean:
             for future in futures:
                 future.cancel()
         if owned:
+            if not clean:
+                _terminate_workers(pool)
             pool.shutdown(wait=clean, cancel_futures=not clean)
 
 
@@ -168,9 +165,6 @@ def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:
             process.join(timeout=5)
         except (OSError, ValueError, AttributeError, AssertionError):
             pass
-    manager = getattr(pool, "_executor_manager_thread", None)
-    if manager is not None:  # it marks the pool broken and fails the pending futures, then ends
-        manager.join(timeout=5)
 
 
 @dataclass
