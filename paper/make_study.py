@@ -279,7 +279,9 @@ def figures(out: Path, protocol, pred, res) -> list[Path]:
             (m.mean("run") - lo) / scale, m.std("run", ddof=1) / np.sqrt(m.sizes["run"]) / scale
         ]
         labels = [k.split("/", 1)[1] for k in pred["action_set"].values[sets]]
-        fig, axes = plt.subplots(2, 4, figsize=(17, 8), constrained_layout=True)
+        # Tall enough for one line of text per action set in every panel (labels never overlap).
+        height = max(8.0, 0.6 * len(labels))
+        fig, axes = plt.subplots(2, 4, figsize=(17, height), constrained_layout=True)
         for ax, name in zip(axes.flat, names, strict=False):
             v = pred["predictor_value"].sel(predictor=name).isel(action_set=sets)
             x = np.c_[v.mean("run"), v.std("run", ddof=1) / np.sqrt(v.sizes["run"])]

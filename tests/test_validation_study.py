@@ -270,3 +270,33 @@ def test_a_walk_that_visits_fewer_states_than_cells_gets_one_cell_per_state():
     ds = vs.mi_unit(short)
     assert np.isfinite(ds["predictor_value"]).all()
     assert ds["mean_samples_per_state_action"] > 0
+
+
+# -- the committed full-scale study -------------------------------------------------------------
+COMMITTED = ROOT / "paper" / "results" / "study"
+from infocontrol.results import UnitStore  # noqa: E402
+
+
+def test_committed_study_is_complete_and_its_files_are_what_the_units_assemble_to():
+    """predictors.nc / learning.nc hold every action set and run of the protocol, and are
+    exactly what the 1,200 stored units assemble to (a unit edited afterwards fails this)."""
+    protocol = vs.load_protocol()
+    units = vs.build_units(protocol, vs.SCALES["full"])
+    store = UnitStore(COMMITTED / "units")
+    assert [u for u in units if store.check(u) != "ok"] == []
+    pred, learn = vs.assemble(protocol, units, [store.load(u) for u in units])
+    xr.testing.assert_identical(pred, xr.load_dataset(COMMITTED / "predictors.nc"))
+    xr.testing.assert_identical(learn, xr.load_dataset(COMMITTED / "learning.nc"))
+    n_sets = sum(len(d["action_sets"]) for d in protocol["domains"].values())
+    assert pred.sizes["action_set"] == n_sets == 49
+
+
+def test_study_md_shows_the_tables_make_study_computes_from_the_committed_results():
+    protocol, pred, learn, missing = make_study.load(COMMITTED)
+    assert missing == []
+    res = make_study.analyse(protocol, pred, learn)
+    text = make_study.tables(protocol, pred, res, missing,
+                             "python paper/make_study.py --results paper/results/study",
+                             make_study.cost(COMMITTED, pred, learn))  # fmt: skip
+    assert text == (COMMITTED / "study.md").read_text()
+    assert text in (ROOT / "paper" / "STUDY.md").read_text()  # the generated block is current
