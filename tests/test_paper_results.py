@@ -126,3 +126,18 @@ def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_pat
     assert verify_units.main(["--results", str(out), "--knn", "--count", "1"]) == 0
     with pytest.raises(SystemExit):
         verify_units.main(["--knn", "--study"])
+
+
+def test_discussion_reports_the_committed_knn_m_of_the_six_frames():
+    """The kNN table of paper/README.md's discussion is the committed paper-scale Table 1."""
+    t1 = xr.load_dataset(PAPER_SCALE / "table1.nc")
+    assert "knn" in t1.estimate.values
+    knn = t1.mutual_information.sel(estimate="knn")
+    text = (PAPER / "README.md").read_text()
+    order = np.argsort(-knn.values, kind="stable")
+    for rank, i in enumerate(order, start=1):
+        row = f"| {rank} | `{t1.frame.values[i]}` | {knn.values[i]:.3f} |"
+        assert row in text, row
+    rho = float(t1.spearman.sel(estimate="knn"))
+    p = float(t1.p_value.sel(estimate="knn"))
+    assert f"Spearman {rho:.2f}".replace("-", "−") in text and f"exact p = {p:.2f}" in text
