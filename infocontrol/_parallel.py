@@ -11,7 +11,10 @@ depends only on its unit, never on the worker or the order.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import concurrent.futures.process  # noqa: F401  (cf.process below)
 import os
+import sys
+import threading
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -148,8 +151,31 @@ def map_units(
                 future.cancel()
         if owned:
             if not clean:
+                _silence_gh107219()
                 _terminate_workers(pool)
             pool.shutdown(wait=clean, cancel_futures=not clean)
+
+
+def _silence_gh107219() -> None:
+    """Keep the pool's manager thread from printing a stray traceback after Ctrl-C or SIGTERM.
+
+    On Python < 3.12, when the workers are terminated the manager thread fails every pending
+    future and raises InvalidStateError on one already cancelled (CPython gh-107219), which
+    ends that thread either way. Only that exception of that thread is silenced; the order of
+    cancelling and terminating is unchanged (stopping the workers first was seen to hang)."""
+    if sys.version_info >= (3, 12) or getattr(threading.excepthook, "_gh107219", False):
+        return
+    previous = threading.excepthook
+    manager = getattr(cf.process, "_ExecutorManagerThread", None)
+
+    def hook(args):
+        if (manager is not None and isinstance(args.thread, manager)
+                and issubclass(args.exc_type, cf.InvalidStateError)):  # fmt: skip
+            return
+        previous(args)
+
+    hook._gh107219 = True
+    threading.excepthook = hook
 
 
 def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:

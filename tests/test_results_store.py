@@ -190,8 +190,9 @@ _PARENT = textwrap.dedent(
         time.sleep(120)
         return xr.Dataset({"value": ((), config["i"])})
 
-    with RunLog(os.path.join(pids, "..", "runs.jsonl"), units=2):
-        run_units(unit, [{"i": 0}, {"i": 1}], store=os.path.join(pids, "..", "units"),
+    # Four units on two workers: two run, two wait (and are cancelled) when the signal comes.
+    with RunLog(os.path.join(pids, "..", "runs.jsonl"), units=4):
+        run_units(unit, [{"i": i} for i in range(4)], store=os.path.join(pids, "..", "units"),
                   n_jobs=2, progress=False)
     """
 )
@@ -236,6 +237,10 @@ def test_signals_stop_the_workers_and_all_but_sigkill_are_recorded(tmp_path, sig
         proc.send_signal(sig)  # to the parent only, as `kill PID` does
         proc.wait(timeout=30)
         assert _wait_gone(workers, 5) == [], "workers outlived their parent"
+        # No stray traceback of the pool's manager thread about the cancelled units (Python
+        # < 3.12 raises InvalidStateError there if they are cancelled before it fails them).
+        stderr = proc.stderr.read().decode()
+        assert "InvalidStateError" not in stderr and "Exception in thread" not in stderr, stderr
     finally:
         proc.kill()
         for pid in workers:
@@ -247,7 +252,7 @@ def test_signals_stop_the_workers_and_all_but_sigkill_are_recorded(tmp_path, sig
         return
     (record,) = [json.loads(line) for line in log.read_text().splitlines()]
     expected = "terminated (SIGTERM)" if sig == signal.SIGTERM else "interrupted (SIGINT)"
-    assert record["status"] == expected and record["units"] == 2
+    assert record["status"] == expected and record["units"] == 4
 
 
 _WRITER = textwrap.dedent(
