@@ -300,3 +300,27 @@ def test_study_md_shows_the_tables_make_study_computes_from_the_committed_result
                              make_study.cost(COMMITTED, pred, learn))  # fmt: skip
     assert text == (COMMITTED / "study.md").read_text()
     assert text in (ROOT / "paper" / "STUDY.md").read_text()  # the generated block is current
+
+
+def test_the_prose_reports_the_committed_analysis():
+    """The figures quoted in README.md and STUDY.md's status are those of analysis.nc."""
+    a = xr.load_dataset(COMMITTED / "analysis.nc")
+
+    def f(x, digits=2):
+        return f"{x:+.{digits}f}".replace("+", "").replace("-", "−")
+
+    pooled = a.pooled_spearman.sel(pooled_predictor="primary").item()
+    p_pooled = a.pooled_p_greater.sel(pooled_predictor="primary").item()
+    primary = {"mediated": "knn", "mountain_car": "knn", "acrobot": "knn",
+               "gridworld": "grassberger"}  # fmt: skip
+    assert json.loads(PROTOCOL.read_text())["domains"]["gridworld"]["primary"] == "grassberger"
+    rhos = {d: a.spearman.sel(domain=d, predictor=p).item() for d, p in primary.items()}
+    p_mediated = a.p_two_sided.sel(domain="mediated", predictor="knn").item()
+    status = (ROOT / "paper" / "STUDY.md").read_text().split("## Question")[0]
+    readme = (ROOT / "README.md").read_text()
+    for text in (status, readme):
+        assert f"{f(pooled)} [" in text and f"p = {p_pooled:.2f}" in text
+        assert f"{f(rhos['mediated'])}" in text and f"p = {p_mediated:.4f}" in text
+    found = readme.split("**What it found**")[1]
+    for d in ("mountain_car", "acrobot", "gridworld"):
+        assert f(rhos[d]) in found, d
