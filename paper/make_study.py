@@ -152,7 +152,11 @@ def cost(results: Path, pred, learn) -> str:
     log = results / "runs.jsonl"
     parts = [json.loads(line) for line in log.read_text().splitlines()] if log.exists() else []
     wall = sum(p["wall_seconds"] for p in parts)
-    core = float(pred["seconds"].sum()) + float(learn["seconds"].sum())  # NaN-free: sum skips
+    # A learning unit's `seconds` is one number, broadcast along its curve by the assembly:
+    # count it once per unit, not once per checkpoint.
+    secs = learn["seconds"]
+    secs = secs.max([d for d in secs.dims if d not in ("action_set", "representation", "run")])
+    core = float(pred["seconds"].sum()) + float(secs.sum())  # NaN-free: sum skips
     executors = sorted({p["executor"] for p in parts})
     return (f"Wall time: {wall / 3600:.2f} h in {len(parts)} part(s) of `runs.jsonl` "
             f"({', '.join(executors) or 'no record'}); the {pred.sizes['action_set']} action sets' "
