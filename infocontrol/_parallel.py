@@ -166,11 +166,11 @@ def _silence_gh107219() -> None:
     if sys.version_info >= (3, 12) or getattr(threading.excepthook, "_gh107219", False):
         return
     previous = threading.excepthook
-    manager = getattr(cf.process, "_ExecutorManagerThread", None)
 
     def hook(args):
-        if (manager is not None and isinstance(args.thread, manager)
-                and issubclass(args.exc_type, cf.InvalidStateError)):  # fmt: skip
+        if isinstance(args.thread, cf.process._ExecutorManagerThread) and issubclass(
+            args.exc_type, cf.InvalidStateError
+        ):
             return
         previous(args)
 

@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from infocontrol.results import UnitStore
+
 ROOT = Path(__file__).resolve().parents[1]
 PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
 PREREGISTRATION_COMMIT = "9be83ff"  # the commit that fixed the protocol before any result
@@ -274,7 +276,6 @@ def test_a_walk_that_visits_fewer_states_than_cells_gets_one_cell_per_state():
 
 # -- the committed full-scale study -------------------------------------------------------------
 COMMITTED = ROOT / "paper" / "results" / "study"
-from infocontrol.results import UnitStore  # noqa: E402
 
 
 def test_committed_study_is_complete_and_its_files_are_what_the_units_assemble_to():
@@ -310,14 +311,13 @@ def test_the_prose_reports_the_committed_analysis():
     """The figures quoted in README.md and STUDY.md's status are those of analysis.nc."""
     a = xr.load_dataset(COMMITTED / "analysis.nc")
 
-    def f(x, digits=2):
-        return f"{x:+.{digits}f}".replace("+", "").replace("-", "−")
+    def f(x):
+        return f"{x:.2f}".replace("-", "−")
 
     pooled = a.pooled_spearman.sel(pooled_predictor="primary").item()
     p_pooled = a.pooled_p_greater.sel(pooled_predictor="primary").item()
-    primary = {"mediated": "knn", "mountain_car": "knn", "acrobot": "knn",
-               "gridworld": "grassberger"}  # fmt: skip
-    assert json.loads(PROTOCOL.read_text())["domains"]["gridworld"]["primary"] == "grassberger"
+    domains = json.loads(PROTOCOL.read_text())["domains"]
+    primary = {d: spec["primary"] for d, spec in domains.items()}
     rhos = {d: a.spearman.sel(domain=d, predictor=p).item() for d, p in primary.items()}
     p_mediated = a.p_two_sided.sel(domain="mediated", predictor="knn").item()
     status = (ROOT / "paper" / "STUDY.md").read_text().split("## Question")[0]
