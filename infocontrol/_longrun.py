@@ -135,7 +135,7 @@ class RunLog:
         record = {k: (v() if callable(v) else v) for k, v in self.record.items()}
         record.update(
             status=_status(exc),
-            wall_seconds=round(time.perf_counter() - self._t0, 1),
+            wall_seconds=round(time.perf_counter() - self._t0, 3),
             finished_utc=datetime.now(UTC).isoformat(timespec="seconds"),
         )
         self.path.parent.mkdir(parents=True, exist_ok=True)
