@@ -16,7 +16,7 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-__all__ = ["RunLog", "Terminated", "raise_on_sigterm", "watch_parent"]
+__all__ = ["RunLog", "Terminated", "deferred_signals", "raise_on_sigterm", "watch_parent"]
 
 _POLL_SECONDS = 0.5
 
@@ -50,6 +50,48 @@ def raise_on_sigterm():
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+@contextlib.contextmanager
+def deferred_signals():
+    """Within the block, SIGINT and SIGTERM are held and delivered when it ends.
+
+    For short sections that must not be cut in the middle: a KeyboardInterrupt raised inside
+    a library's ``with lock:`` can leave the lock held, and the library's own clean-up then
+    waits for it forever (seen with xarray's netCDF lock, interrupted inside ``to_netcdf``).
+    A held signal is re-raised at the end with the handler that was in place, so it acts
+    exactly as if it had arrived a moment later. Outside the main thread nothing is changed.
+
+    Examples
+    --------
+    >>> import os, signal
+    >>> from infocontrol._longrun import deferred_signals
+    >>> try:
+    ...     with deferred_signals():
+    ...         os.kill(os.getpid(), signal.SIGINT)
+    ...         finished = True  # still runs: the interrupt waits for the block's end
+    ... except KeyboardInterrupt:
+    ...     print("interrupted after the block:", finished)
+    interrupted after the block: True
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+    previous = {}
+    try:
+        for signum in (signal.SIGINT, signal.SIGTERM):
+            handler = signal.getsignal(signum)
+            if handler is None:  # installed outside Python: cannot be restored, left alone
+                continue
+            previous[signum] = handler
+            signal.signal(signum, lambda s, frame: held.append(s))
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in dict.fromkeys(held):
+            signal.raise_signal(signum)
 
 
 def _alive(pid: int) -> bool:

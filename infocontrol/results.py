@@ -27,6 +27,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from infocontrol._longrun import deferred_signals
+
 __all__ = ["DamagedUnitError", "StoreWriteError", "UnitStore", "config_key", "to_json"]
 
 _SUFFIX = ".nc"
@@ -220,7 +222,8 @@ class UnitStore:
         if data is None:
             raise DamagedUnitError(path, reason)
         try:
-            ds = _parse(data, path)
+            with deferred_signals():  # an interrupt inside netCDF's locks would hang the process
+                ds = _parse(data, path)
         except Exception as exc:  # verified bytes that netCDF rejects: still never trusted
             raise DamagedUnitError(path, f"cannot be opened ({type(exc).__name__})") from exc
         if ds.attrs.get(_CONFIG_ATTR) != to_json(config):
@@ -261,14 +264,17 @@ class UnitStore:
         tmp_digest = _digest_path(tmp)
         ds = ds.copy()
         ds.attrs[_CONFIG_ATTR] = to_json(config)
+        # Ctrl-C or SIGTERM waits for the save (a second or so): raised inside netCDF's locks
+        # it left one held, and the clean-up of to_netcdf then hung on it forever.
         try:
-            ds.to_netcdf(tmp, engine="netcdf4")
-            with open(tmp, "rb+") as fh:
-                os.fsync(fh.fileno())
-            data = tmp.read_bytes()
-            _write_synced(tmp_digest, _digest_record(data, to_json(config)))
-            os.replace(tmp_digest, _digest_path(path))
-            os.replace(tmp, path)
+            with deferred_signals():
+                ds.to_netcdf(tmp, engine="netcdf4")
+                with open(tmp, "rb+") as fh:
+                    os.fsync(fh.fileno())
+                data = tmp.read_bytes()
+                _write_synced(tmp_digest, _digest_record(data, to_json(config)))
+                os.replace(tmp_digest, _digest_path(path))
+                os.replace(tmp, path)
         finally:
             for leftover in (tmp, tmp_digest):
                 try:

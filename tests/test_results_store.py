@@ -284,3 +284,47 @@ def test_two_runs_into_one_store_at_once_leave_every_unit_verified(tmp_path):
     assert [store.check({"i": i}) for i in range(40)] == ["ok"] * 40
     assert [float(store.load({"i": i})["value"]) for i in range(40)] == [i * i for i in range(40)]
     assert not list((tmp_path / "units").glob(".tmp-*"))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_during_a_save_waits_for_the_unit_to_be_in_place(tmp_path, monkeypatch, sig):
+    # Raised inside to_netcdf, the interrupt once left xarray's netCDF lock held and the
+    # process hung in to_netcdf's own clean-up (seen in CI); now it waits for the save.
+    from infocontrol._longrun import Terminated, raise_on_sigterm
+
+    store, config = UnitStore(tmp_path), {"i": 3, "grid": "signal"}
+    to_netcdf = xr.Dataset.to_netcdf
+
+    def interrupted_write(self, *args, **kwargs):
+        os.kill(os.getpid(), sig)
+        time.sleep(0.05)  # the handler would run here, inside the write
+        return to_netcdf(self, *args, **kwargs)
+
+    monkeypatch.setattr(xr.Dataset, "to_netcdf", interrupted_write)
+    expected = Terminated if sig == signal.SIGTERM else KeyboardInterrupt
+    with raise_on_sigterm(), pytest.raises(expected):
+        store.save(config, _unit(config))
+    assert store.check(config) == "ok" and float(store.load(config)["value"]) == 9.0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [store.path(config).name, store.digest_path(config).name]
+    )  # no temporary file left behind
+
+
+def test_deferred_signals_restore_the_handlers_and_deliver_each_signal_once():
+    from infocontrol._longrun import deferred_signals
+
+    calls = []
+    previous = signal.signal(signal.SIGUSR1, lambda s, f: None)  # not deferred: untouched
+    handler = signal.signal(signal.SIGTERM, lambda s, f: calls.append(s))
+    try:
+        with deferred_signals():
+            with deferred_signals():  # nested: held until the outer block ends
+                os.kill(os.getpid(), signal.SIGTERM)
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)
+            assert calls == []
+        assert calls == [signal.SIGTERM]  # two held deliveries of one signal count once
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, handler)
+        signal.signal(signal.SIGUSR1, previous)
