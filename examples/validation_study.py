@@ -377,4 +377,9 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    code = main()
+    if code in (130, 143):  # interrupted, all recorded: a hung pool teardown must not block exit
+        from infocontrol._longrun import exit_within
+
+        exit_within(30, code)
+    raise SystemExit(code)

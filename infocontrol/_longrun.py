@@ -11,12 +11,20 @@ import contextlib
 import json
 import os
 import signal
+import sys
 import threading
 import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-__all__ = ["RunLog", "Terminated", "deferred_signals", "raise_on_sigterm", "watch_parent"]
+__all__ = [
+    "RunLog",
+    "Terminated",
+    "deferred_signals",
+    "exit_within",
+    "raise_on_sigterm",
+    "watch_parent",
+]
 
 _POLL_SECONDS = 0.5
 
@@ -92,6 +100,28 @@ def deferred_signals():
             signal.signal(signum, handler)
         for signum in dict.fromkeys(held):
             signal.raise_signal(signum)
+
+
+def exit_within(seconds: float, code: int) -> None:
+    """End this process with ``code`` after ``seconds``, if it has not ended by then.
+
+    For a script's interrupted path, once everything is recorded: interrupted inside its own
+    locks, CPython's process pool can leave its manager thread waiting forever, and the
+    interpreter joins that thread at exit. A daemon thread flushes the standard streams and
+    calls ``os._exit`` if the normal exit takes longer. Never call it in a process that must
+    keep running (a test runner calling ``main()``).
+    """
+
+    def _force():
+        time.sleep(seconds)
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code)
+
+    threading.Thread(target=_force, daemon=True, name="infocontrol-exit").start()
 
 
 def _alive(pid: int) -> bool:

@@ -328,3 +328,22 @@ def test_deferred_signals_restore_the_handlers_and_deliver_each_signal_once():
     finally:
         signal.signal(signal.SIGTERM, handler)
         signal.signal(signal.SIGUSR1, previous)
+
+
+def test_exit_within_ends_a_process_whose_exit_would_hang():
+    # A non-daemon thread blocked forever stands for a pool's manager thread left waiting:
+    # without the guard the interpreter would join it at exit and never return.
+    script = textwrap.dedent(
+        """
+        import sys, threading
+        from infocontrol._longrun import exit_within
+
+        threading.Thread(target=threading.Event().wait).start()
+        print("recorded", flush=False)
+        exit_within(0.5, 143)
+        sys.exit(143)
+        """
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, env=env, timeout=60)
+    assert done.returncode == 143 and done.stdout == b"recorded\n"  # flushed before os._exit
