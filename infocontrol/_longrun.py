@@ -114,6 +114,11 @@ def exit_within(seconds: float, code: int) -> None:
 
     def _force():
         time.sleep(seconds)
+        try:
+            print(f"exit forced after {seconds:g} s: the process pool's teardown did not end",
+                  file=sys.stderr)  # fmt: skip
+        except (OSError, ValueError):
+            pass
         for stream in (sys.stdout, sys.stderr):
             try:
                 stream.flush()

@@ -518,7 +518,8 @@ def test_sigterm_is_recorded_and_stops_the_workers(tmp_path):
             time.sleep(0.1)
         time.sleep(0.5)
         proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=30) == 143
+        # exit_within bounds the exit at 30 s after main() returns, even if the pool hangs
+        assert proc.wait(timeout=60) == 143
     finally:
         proc.kill()
     deadline = time.monotonic() + 10

@@ -347,3 +347,4 @@ def test_exit_within_ends_a_process_whose_exit_would_hang():
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, env=env, timeout=60)
     assert done.returncode == 143 and done.stdout == b"recorded\n"  # flushed before os._exit
+    assert b"exit forced after 0.5 s" in done.stderr
