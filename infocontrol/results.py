@@ -258,14 +258,15 @@ class UnitStore:
         The netCDF file and its sidecar are written to temporary names, synced, and renamed
         into place (sidecar first), so a killed writer leaves no unit without its digest.
         An ``OSError`` (read-only or full store) propagates and leaves no partial files.
+        Ctrl-C or SIGTERM during the save takes effect once the unit is in place.
         """
         path = self.path(config)
         tmp = self.directory / f"{_TMP_PREFIX}{uuid.uuid4().hex}{_SUFFIX}"
         tmp_digest = _digest_path(tmp)
         ds = ds.copy()
         ds.attrs[_CONFIG_ATTR] = to_json(config)
-        # Ctrl-C or SIGTERM waits for the save (a second or so): raised inside netCDF's locks
-        # it left one held, and the clean-up of to_netcdf then hung on it forever.
+        # Raised inside netCDF's locks, an interrupt left one held and to_netcdf's clean-up
+        # then waited for it forever: signals wait for the save (a second at most) instead.
         try:
             with deferred_signals():
                 ds.to_netcdf(tmp, engine="netcdf4")
