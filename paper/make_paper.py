@@ -141,6 +141,24 @@ def regenerate(results: Path) -> str:
     )
 
 
+def worlds_block() -> str:
+    """The two worlds' paper-scale Table 1 side by side, once both grids are complete."""
+    dirs = {"v1": PAPER / "results" / "paper", "v2": PAPER / "results" / "paper-v2"}
+    summaries = {}
+    for world, results in dirs.items():
+        grid = load_grid(results) if (results / "units").is_dir() else None
+        if grid is None or grid[3]:  # missing or partial: nothing is compared yet
+            return ""
+        summaries[world] = xr.load_dataset(results / "table1.nc")
+    return (
+        "Both worlds at the paper scale (20 runs each; `.venv/bin/python paper/make_paper.py`, "
+        "from `paper/results/paper/table1.nc` and `paper/results/paper-v2/table1.nc`). R_global "
+        "+- SEM over runs, ranks with 1-SEM ties; the mediated part is R_global's share from the "
+        "mediated scenario (both representations); M ranks 1 = most control.\n\n"
+        + table1.worlds_markdown(summaries)
+    )
+
+
 def agreement_table(summary) -> str:
     """For each M estimate: the frames it ranks first and last, and their places by R_global,
     and the frames whose R_global +- 1 SEM bars overlap theirs."""
@@ -213,6 +231,9 @@ def main(argv=None) -> int:
             print(f"{results.relative_to(ROOT)}: no complete run yet, skipped")
     text = readme.read_text()
     text = replace_block(text, "results", "\n".join(blocks))
+    worlds = worlds_block()
+    if worlds:
+        text = replace_block(text, "worlds", worlds)
     readme.write_text(text)
     return 0
 

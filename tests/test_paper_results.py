@@ -141,3 +141,13 @@ def test_discussion_reports_the_committed_knn_m_of_the_six_frames():
     rho = float(t1.spearman.sel(estimate="knn"))
     p = float(t1.p_value.sel(estimate="knn"))
     assert f"Spearman {rho:.2f}".replace("-", "−") in text and f"exact p = {p:.2f}" in text
+
+
+def test_readme_compares_the_worlds_once_both_grids_are_complete():
+    block = make_paper.worlds_block()  # "" while either paper-scale grid is partial
+    readme = (PAPER / "README.md").read_text()
+    shown = readme.split("<!-- generated:worlds -->\n")[1].split("<!-- /generated:worlds -->")[0]
+    if block:
+        assert shown == block
+    else:
+        assert shown.startswith("Filled in by") and "paper-v2" in shown

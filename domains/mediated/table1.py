@@ -319,6 +319,81 @@ def table1_markdown(summary: xr.Dataset, *, command: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+def worlds_markdown(summaries: dict) -> str:
+    """Table 1 of several worlds side by side: per frame R_global (with its mediated part) and
+    M (the first estimate and, if present, kNN) with ranks; per estimate the rank correlations.
+
+    Parameters
+    ----------
+    summaries : dict of str to xarray.Dataset
+        World name -> :func:`summarize` output, over the same frames and estimates.
+
+    Returns
+    -------
+    str
+        Two markdown tables, frames in the order of the first world's R_global.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> import xarray as xr
+    >>> from domains.mediated import table1
+    >>> quick = Path(table1.__file__).parents[2] / "paper" / "results" / "quick" / "table1.nc"
+    >>> s = xr.load_dataset(quick)
+    >>> print(table1.worlds_markdown({"v1": s, "again": s}).splitlines()[0])
+    | frame | R_global v1 | rank | mediated part v1 | R_global again | rank | ...
+    """
+    names = list(summaries)
+    first = summaries[names[0]]
+    frames = [str(f) for f in first.frame.values]
+    est = [str(e) for e in first.estimate.values]
+    for name, summary in summaries.items():
+        if [str(f) for f in summary.frame.values] != frames or [
+            str(e) for e in summary.estimate.values
+        ] != est:
+            raise ValueError(
+                f"The 'summaries' parameter of worlds_markdown must hold summaries over the same "
+                f"frames and estimates; {name!r} differs from {names[0]!r}."
+            )
+    shown = [est[0]] + (["knn"] if "knn" in est[1:] else [])
+    head = ["frame"]
+    for name in names:
+        head += [f"R_global {name}", "rank", f"mediated part {name}"]
+    for e in shown:
+        for name in names:
+            head += [f"M {e} {name} [nats]", "rank"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for i in np.argsort(-first["r_global"].values, kind="stable"):
+        cells = [frames[i]]
+        for name in names:
+            s = summaries[name]
+            cells += [
+                f"{s.r_global.values[i]:.1f} ± {s.r_global_sem.values[i]:.1f}",
+                _tied_label(s.r_global_tied_rank.values, i),
+                f"{float(s.r_scenario.sel(scenario='mediated').values[i]):.1f}",
+            ]
+        for e in shown:
+            k = est.index(e)
+            for name in names:
+                s = summaries[name]
+                cells += [
+                    f"{s.mutual_information.values[i, k]:.4f}",
+                    f"{s.mutual_information_rank.values[i, k]:.0f}",
+                ]
+        lines.append("| " + " | ".join(cells) + " |")
+    head = ["M estimate"] + [f"{c} {name}" for name in names
+                             for c in ("Spearman rho", "exact p", "Kendall tau")]  # fmt: skip
+    lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k, e in enumerate(est):
+        cells = [e]
+        for name in names:
+            s = summaries[name]
+            cells += [f"{s.spearman.values[k]:.3f}", f"{s.p_value.values[k]:.3f}",
+                      f"{s.kendall.values[k]:.3f}"]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _tied_label(tied_ranks, i) -> str:
     """'3', or '5-6 (tie)' for a frame that shares its rank with others."""
     same = np.flatnonzero(tied_ranks == tied_ranks[i])
