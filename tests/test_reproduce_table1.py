@@ -1,5 +1,6 @@
 """The reproduction of Table 1 (examples/reproduce_table1.py): outputs, resuming, executors."""
 
+import dataclasses
 import importlib.util
 import json
 import os
@@ -568,3 +569,18 @@ def test_verify_units_checks_a_results_directory_of_another_world(tmp_path, caps
     (tmp_path / "smoke").symlink_to(results)
     assert verify_units.main(["--results", str(tmp_path / "smoke"), "--count", "1"]) == 1
     assert "not stored" in capsys.readouterr().out
+
+
+def test_verify_units_points_to_knn_when_only_the_knn_mi_units_are_stored(tmp_path, capsys):
+    sys.path.insert(0, str(ROOT / "paper"))
+    import verify_units
+
+    from infocontrol.results import UnitStore
+
+    results = tmp_path / "smoke-v2"
+    cfg = rt.results_config(results)
+    with_knn = rt.build_units(dataclasses.replace(cfg, estimates=(*cfg.estimates, "knn")))
+    store = UnitStore(results / "units")
+    store.save(with_knn[0], xr.Dataset({"value": ((), 1.0)}))  # its content is not read here
+    assert verify_units.main(["--results", str(results), "--count", "1"]) == 1
+    assert "stored with the kNN estimate: add --knn" in capsys.readouterr().out
