@@ -26,47 +26,51 @@ from domains.mediated import table1  # noqa: E402
 PAPER_SCALE = PAPER / "results" / "paper"
 
 
-@pytest.fixture(scope="module")
-def paper_grid():
-    grid = make_paper.load_grid(PAPER_SCALE)
-    assert grid is not None, "paper/results/paper/units holds no complete run"
-    return grid
+@pytest.fixture(scope="module", params=["paper", "paper-v2"])
+def paper_grid(request):
+    results = PAPER / "results" / request.param  # world v1, and the calibrated world v2
+    grid = make_paper.load_grid(results)
+    assert grid is not None, f"{results}/units holds no complete run"
+    return results, grid
 
 
 def test_paper_scale_grid_is_complete(paper_grid):
-    cfg, mi, learn, note = paper_grid
+    results, (cfg, mi, learn, note) = paper_grid
     assert note == "", note  # no "Partial ... run" note: every unit is stored
     paper = rt.make_config("paper")
+    assert cfg.world == ("v2" if results.name == "paper-v2" else "v1")
     assert (cfg.mi_runs, cfg.learn_runs) == (paper.mi_runs, paper.learn_runs) == (20, 20)
     assert dict(learn.sizes) == {
         "frame": 6, "scenario": 3, "representation": 2, "run": 20, "checkpoint": 26,
     }  # fmt: skip
     assert mi.sizes["run"] == 20 and mi.sizes["frame"] == 6
+    assert "knn" in mi.estimate.values  # the kNN column is part of both grids
 
 
 def test_assembled_files_are_what_the_units_assemble_to(paper_grid):
-    _, mi, learn, _ = paper_grid
-    assert mi.identical(xr.load_dataset(PAPER_SCALE / "mutual_information.nc"))
-    assert learn.identical(xr.load_dataset(PAPER_SCALE / "learning_curves.nc"))
+    results, (_, mi, learn, _) = paper_grid
+    assert mi.identical(xr.load_dataset(results / "mutual_information.nc"))
+    assert learn.identical(xr.load_dataset(results / "learning_curves.nc"))
 
 
 def test_committed_summary_is_recomputed_from_the_results(paper_grid):
-    cfg, mi, learn, _ = paper_grid
+    results, (cfg, mi, learn, _) = paper_grid
     summary = table1.summarize(mi, learn, seed=cfg.seed)
-    committed = xr.load_dataset(PAPER_SCALE / "table1.nc")
+    committed = xr.load_dataset(results / "table1.nc")
     for var in ("r_global", "r_global_sem", "mutual_information", "spearman", "kendall"):
         np.testing.assert_allclose(summary[var].values, committed[var].values, err_msg=var)
 
 
-@pytest.mark.parametrize("scale", ["quick", "paper"])
+@pytest.mark.parametrize("scale", ["quick", "paper", "paper-v2"])
 def test_readme_shows_the_generated_table(scale):
     table = (PAPER / "results" / scale / "table1.md").read_text().strip()
     assert table in (PAPER / "README.md").read_text()
 
 
+@pytest.mark.parametrize("scale", ["paper", "paper-v2"])
 @pytest.mark.parametrize("name", ["mutual_information.nc", "learning_curves.nc", "table1.nc"])
-def test_committed_files_carry_the_full_frame_names(name):
-    frames = xr.load_dataset(PAPER_SCALE / name).frame.values
+def test_committed_files_carry_the_full_frame_names(scale, name):
+    frames = xr.load_dataset(PAPER / "results" / scale / name).frame.values
     assert list(frames) == list(rt.make_config("paper").frames)
 
 
@@ -143,11 +147,44 @@ def test_discussion_reports_the_committed_knn_m_of_the_six_frames():
     assert f"Spearman {rho:.2f}".replace("-", "−") in text and f"exact p = {p:.2f}" in text
 
 
-def test_readme_compares_the_worlds_once_both_grids_are_complete():
-    block = make_paper.worlds_block()  # "" while either paper-scale grid is partial
+def test_readme_compares_the_worlds_side_by_side():
+    block = make_paper.worlds_block()  # both paper-scale grids are complete
     readme = (PAPER / "README.md").read_text()
     shown = readme.split("<!-- generated:worlds -->\n")[1].split("<!-- /generated:worlds -->")[0]
-    if block:
-        assert shown == block
-    else:
-        assert shown.startswith("Filled in by") and "paper-v2" in shown
+    assert block and shown == block
+
+
+def test_readme_quotes_both_worlds_spearman_from_the_committed_tables():
+    readme = (ROOT / "README.md").read_text()
+    rows = {"plug-in (the paper's estimator)": "plugin", "shuffle-corrected": "plugin+shuffle",
+            "kNN (no cells)": "knn"}  # fmt: skip
+    tables = [xr.load_dataset(PAPER / "results" / d / "table1.nc") for d in ("paper", "paper-v2")]
+    for label, estimate in rows.items():
+        values = [f"{float(t.spearman.sel(estimate=estimate)):+.2f}" for t in tables]
+        expected = " | ".join(v.replace("+-", "-") for v in values)
+        assert f"| {label} | {expected} |" in readme, label
+
+
+def test_discussion_of_world_v2_quotes_the_committed_results():
+    v1, v2 = (xr.load_dataset(PAPER / "results" / d / "table1.nc") for d in ("paper", "paper-v2"))
+    learn = xr.load_dataset(PAPER / "results" / "paper-v2" / "learning_curves.nc")
+    text = " ".join((PAPER / "README.md").read_text().split())
+    mediated = v2.r_scenario.sel(scenario="mediated")
+    assert float(v1.r_scenario.sel(scenario="mediated").max()) == 0.0
+    assert f"adds {mediated.min():.0f} (`world`) to {mediated.max():.0f} (`disc_hook_goal`)" in text
+    final = learn.success_rate.sel(scenario="mediated").isel(checkpoint=-1).mean("run")
+    fsr = 100 * final.sel(representation="fsr").drop_sel(frame="world")
+    rbf = 100 * final.sel(representation="rbf")
+    world = 100 * float(final.sel(representation="fsr", frame="world"))
+    assert f"reaches {fsr.min():.0f}-{fsr.max():.0f}% with the fixed sparse" in text
+    rbf_range = f"{rbf.min():.0f}-{rbf.max():.0f}%"
+    assert f"five frames ({world:.0f}% in `world`) and {rbf_range} with" in text
+    best = v2.frame.values[int(v2.r_global.argmax())]
+    assert best == "disc_hook_goal" and v2.frame.values[int(v2.r_global.argmin())] == "world"
+    assert f"({v2.r_global.max():.1f} ± {v2.r_global_sem[int(v2.r_global.argmax())]:.1f};" in text
+    rho = [f"{x:+.2f}".replace("-", "−") for x in (v2.spearman.min(), v2.spearman.max())]
+    assert f"lies between {rho[0]} and {rho[1]} for all seven" in text
+    assert f"(exact p from {v2.p_value.min():.2f} to {v2.p_value.max():.2f})," in text
+    extremes = (v1.spearman.min(), v1.spearman.max())
+    old = [f"{x:+.2f}".replace("-", "−").lstrip("+") for x in extremes]
+    assert f"where v1 gave {old[0]} to +{old[1]}" in text
