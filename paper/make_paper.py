@@ -142,14 +142,21 @@ def regenerate(results: Path) -> str:
 
 
 def worlds_block() -> str:
-    """The two worlds' paper-scale Table 1 side by side, once both grids are complete."""
+    """The two worlds' paper-scale Table 1 side by side, once both grids are complete.
+
+    Reads the ``table1.nc`` that :func:`regenerate` wrote: its configuration counts the
+    complete runs, so a grid is complete when they are the preset's (no second assembly)."""
     dirs = {"v1": PAPER / "results" / "paper", "v2": PAPER / "results" / "paper-v2"}
+    preset = rt.make_config("paper")
     summaries = {}
     for world, results in dirs.items():
-        grid = load_grid(results) if (results / "units").is_dir() else None
-        if grid is None or grid[3]:  # missing or partial: nothing is compared yet
+        if not (results / "table1.nc").is_file():
             return ""
-        summaries[world] = xr.load_dataset(results / "table1.nc")
+        summary = xr.load_dataset(results / "table1.nc")
+        runs = json.loads(summary.attrs["config"])
+        if (runs["mi_runs"], runs["learn_runs"]) != (preset.mi_runs, preset.learn_runs):
+            return ""  # partial: nothing is compared yet
+        summaries[world] = summary
     return (
         "Both worlds at the paper scale (20 runs each; `.venv/bin/python paper/make_paper.py`, "
         "from `paper/results/paper/table1.nc` and `paper/results/paper-v2/table1.nc`). R_global "

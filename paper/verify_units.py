@@ -96,9 +96,9 @@ def main(argv=None) -> int:
         )
         status = store.check(unit)  # the stored bytes against their digest
         if status != "ok":
-            hint = ""
-            if status == "missing" and not args.knn and "knn" not in unit.get("estimates", ["knn"]):
-                with_knn = dict(unit, estimates=[*unit["estimates"], "knn"])
+            hint, estimates = "", unit.get("estimates")  # learning units have none
+            if status == "missing" and not args.knn and estimates and "knn" not in estimates:
+                with_knn = dict(unit, estimates=[*estimates, "knn"])
                 if store.check(with_knn) == "ok":  # this grid's MI units carry the kNN estimate
                     hint = " (its MI units are stored with the kNN estimate: add --knn)"
             print(f"{name}: {'not stored' if status == 'missing' else status}{hint}", flush=True)
