@@ -31,7 +31,7 @@ def record(env, seed, actions):
     """Run the env once (untimed) and record every placement and push it made."""
     events = []
     physics = env.physics
-    place, push, turn = physics.place, physics.push, physics.turn
+    place, push_read, turn_read = physics.place, physics.push_read, physics.turn_read
 
     def recording_place(disc_xy, hook_xy, angle):
         events.append(("place", disc_xy, hook_xy, angle))
@@ -39,17 +39,19 @@ def record(env, seed, actions):
 
     def recording_push(body, point, fx, fy):
         events.append(("push", body, point, fx, fy))
-        push(body, point, fx, fy)
+        return push_read(body, point, fx, fy)
 
     def recording_turn(index, sign):
         events.append(("turn", index, sign * physics.turn_torques[index]))
-        turn(index, sign)
+        return turn_read(index, sign)
 
-    physics.place, physics.push, physics.turn = recording_place, recording_push, recording_turn
+    physics.place, physics.push_read, physics.turn_read = (
+        recording_place, recording_push, recording_turn
+    )  # fmt: skip
     try:
         run_env(env, seed, actions)
     finally:
-        del physics.place, physics.push, physics.turn
+        del physics.place, physics.push_read, physics.turn_read
     return events
 
 

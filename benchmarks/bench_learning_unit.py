@@ -1,7 +1,7 @@
 """Learning-unit throughput (env steps per core-second) of this tree against an earlier commit.
 
     python benchmarks/bench_learning_unit.py [--base 57ae47a] [--steps 50000] [--evals 5]
-        [--eval-episodes 20] [--repeats 2] [--frames world disc_hook_goal] [--mi]
+        [--eval-episodes 20] [--repeats 2] [--frames world disc_hook_goal] [--mi] [--floor]
 
 The peer is the same code before issue 11 (``--base``, checked out into a temporary
 ``git worktree`` under /tmp). Both trees run the very same learning units of the paper-scale
@@ -13,13 +13,19 @@ times so that both see the same machine load. Throughput = (learning steps + eva
 The script prints it per tree and per unit, the ratio (goal >= 2), and checks that both trees
 produce identical results on every unit.
 
-It then projects the paper-scale grid (720 learning units, 120 MI units): each committed
+It then projects the paper-scale grid of ``reproduce_table1.py --scale paper`` (720 learning
+units, 120 MI units with the default estimates; the kNN units are an extra run): each committed
 learning unit's steps (500,000 plus its 26 x 100 evaluation episodes at their stored mean
 length) over this tree's measured rate for its scenario and representation, plus the MI units
 (their committed ``seconds``, or with ``--mi`` one MI unit timed in each tree, scaled), divided
 by 2 cores. The same projection made with the base tree's rates is printed next to the sum of
 the committed units' ``seconds`` (measured by that code), as a check of the method, and the
 committed total scaled by the ratio of the two projections (which cancels the machine's load).
+
+``--floor`` reruns each unit of the current tree with its compiled work timed (``CompiledTime``:
+the learner's kernels, the compiled pushes and turns, the cffi calls that build each space) and
+projects the grid once more at that CPU time: what the learning units would cost if no Python ran
+around the compiled work, a bound on what any further work on the Python side can gain.
 """
 
 from __future__ import annotations
@@ -52,6 +58,7 @@ def worker(args) -> None:
     smoke = rt.science(rt.make_config("smoke"))
     for rep in ("rbf", "fsr"):  # compile (or load the numba cache) outside the timing
         learning_unit(smoke, "world", "mixed", rep, 0)
+    floor = CompiledTime() if args.floor else None
     cfg = rt.science(rt.make_config("paper", learn_steps=args.steps, n_checkpoints=args.evals - 1,
                                     eval_episodes=args.eval_episodes))  # fmt: skip
     for frame in args.frames:
@@ -61,12 +68,16 @@ def worker(args) -> None:
                 ds = learning_unit(cfg, frame, scenario, rep, 0)
                 cpu = time.process_time() - t0
                 eval_steps = float(ds["mean_episode_length"].sum()) * args.eval_episodes
+                compiled = (
+                    floor.measure(learning_unit, cfg, frame, scenario, rep) if floor else None
+                )
                 digest = hashlib.sha256()
                 for var in ("mean_return", "success_rate", "mean_episode_length"):
                     digest.update(ds[var].values.tobytes())
                 print(json.dumps({"unit": f"{frame} {scenario} {rep}", "cpu": cpu,
                                   "steps": args.steps + eval_steps,
-                                  "digest": digest.hexdigest()}), flush=True)  # fmt: skip
+                                  "digest": digest.hexdigest(), "compiled": compiled}),
+                      flush=True)  # fmt: skip
     if args.mi:
         mi_unit(rt.science(rt.make_config("smoke")), "world", 0)  # compile
         t0 = time.process_time()
@@ -74,10 +85,102 @@ def worker(args) -> None:
         print(json.dumps({"unit": "mi", "cpu": time.process_time() - t0}), flush=True)
 
 
+class CompiledTime:
+    """CPU time a unit spends in compiled work: the learner's numba kernels, the compiled
+    pushes and turns, and Chipmunk's C functions still called through cffi (building a space).
+
+    Each of those calls is wrapped in a timer while the unit runs a second time; from every call
+    the cost of a wrapped call that does no work (a trivial numba function with as many
+    arguments, or the cheapest cffi call) is subtracted, so what is left is a lower bound on
+    the C and numba work itself: the unit's time if every line of Python around it, and every
+    crossing into it, cost nothing. Current tree only (it needs the compiled physics).
+    """
+
+    def __init__(self):
+        import numpy as np
+        from numba import njit
+
+        import domains.mediated.physics as physics
+        from domains.mediated import _ccall
+        from infocontrol._kernels import lean, qlambda
+
+        self.physics, self.ccall, self.lean, self.qlambda = physics, _ccall, lean, qlambda
+        self.targets = [(lean, "learn"), (lean, "greedy"), (qlambda, "agent"), (_ccall, "push"),
+                        (_ccall, "turn")]  # fmt: skip
+        self.kernel_seconds = self.c_seconds = 0.0
+        self.kernel_calls = self.c_calls = 0
+
+        @njit
+        def nothing(a, b, c, d, e, f, g, h, i):
+            return 0
+
+        a = np.zeros(4)
+        nothing(a, a, a, 0.0, 0, 0, a, a, 0)
+        self.kernel_overhead = self._per_call(lambda: nothing(a, a, a, 0.0, 0, 0, a, a, 0), True)
+        probe = physics.TablePhysics(compiled=False)
+        probe.place((1.0, 0.0), (-1.0, 0.0), 0.0)
+        get, hook = physics._lib.cpBodyGetAngle, probe.bodies[1]
+        self.c_overhead = self._per_call(lambda: get(hook), False)
+
+    def _per_call(self, fn, kernel, n=100_000):
+        wrapped = self._wrap(fn, kernel)
+        self.kernel_seconds = self.c_seconds = 0.0
+        for _ in range(n):
+            wrapped()
+        seconds = self.kernel_seconds if kernel else self.c_seconds
+        self.kernel_seconds = self.c_seconds = 0.0
+        return seconds / n
+
+    def _wrap(self, fn, kernel):
+        clock = time.perf_counter
+
+        def timed(*args):
+            t0 = clock()
+            out = fn(*args)
+            if kernel:
+                self.kernel_seconds += clock() - t0
+                self.kernel_calls += 1
+            else:
+                self.c_seconds += clock() - t0
+                self.c_calls += 1
+            return out
+
+        return timed
+
+    def measure(self, learning_unit, cfg, frame, scenario, rep) -> float:
+        """Lower bound of the unit's compiled CPU seconds (one instrumented rerun)."""
+        saved = [(m, n, getattr(m, n)) for m, n in self.targets]
+        lib, calls = self.physics._lib, self.physics._PUSH_CALLS
+        wrap = self._wrap
+
+        class Lib:  # every cffi function the physics looks up, timed
+            def __getattr__(_, name):
+                value = getattr(lib, name)
+                return wrap(value, False) if callable(value) else value
+
+        self.kernel_seconds = self.c_seconds = 0.0
+        self.kernel_calls = self.c_calls = 0
+        try:
+            for module, name, fn in saved:
+                setattr(module, name, wrap(fn, True))
+            self.physics._lib = Lib()
+            self.physics._PUSH_CALLS = tuple(wrap(f, False) for f in calls)
+            learning_unit(cfg, frame, scenario, rep, 0)
+        finally:
+            for module, name, fn in saved:
+                setattr(module, name, fn)
+            self.physics._lib, self.physics._PUSH_CALLS = lib, calls
+        kernel = self.kernel_seconds - self.kernel_calls * self.kernel_overhead
+        c = self.c_seconds - self.c_calls * self.c_overhead
+        return max(kernel, 0.0) + max(c, 0.0)
+
+
 def run_tree(tree: Path, args) -> dict:
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--steps", str(args.steps),
            "--evals", str(args.evals), "--eval-episodes", str(args.eval_episodes),
            "--frames", *args.frames] + (["--mi"] if args.mi else [])  # fmt: skip
+    if args.floor and tree == ROOT:
+        cmd.append("--floor")
     env = {**os.environ, "PYTHONPATH": str(tree)}
     out = subprocess.run(cmd, env=env, cwd=tree, capture_output=True, text=True, check=True)
     return {row["unit"]: row for row in map(json.loads, out.stdout.split("\n")[:-1])}
@@ -111,7 +214,9 @@ def committed_grid():
     for path in sorted(UNITS.glob("*.nc")):
         ds = xr.load_dataset(path)
         if "scenario" not in ds.dims:
-            mi_seconds.append(float(ds["seconds"].sum()))
+            # the reproduction's default estimates only: the kNN units are an extra run
+            if "knn" not in ds["estimate"].values:
+                mi_seconds.append(float(ds["seconds"].sum()))
             continue
         steps = 500_000 + float(ds["mean_episode_length"].sum()) * 100
         learn.append((str(ds.scenario.values[0]), str(ds.representation.values[0]), steps))
@@ -128,6 +233,8 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--frames", nargs="+", default=["world", "disc_hook_goal"])
     parser.add_argument("--mi", action="store_true", help="also time one paper-scale MI unit")
+    parser.add_argument("--floor", action="store_true",
+                        help="also time the current tree's compiled work")  # fmt: skip
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
@@ -181,6 +288,18 @@ def main(argv=None) -> int:
     scaled = (learn_seconds + sum(mi_seconds)) * grid_cur / grid_base
     print(f"committed seconds x (current / base projection): {scaled:,.0f} core-s, "
           f"{scaled / 2 / 3600:.2f} h on 2 cores")  # fmt: skip
+    if args.floor:
+        # The same projection with each unit's CPU time cut to its compiled work.
+        floor = {u: {**r, "cpu": r["compiled"]} for u, r in cur.items() if u != "mi"}
+        share = sum(r["compiled"] for r in floor.values()) / sum(cur[u]["cpu"] for u in floor)
+        learn_cur = grid_cur - n_mi * mi_new
+        learn_floor = project(floor, 0.0, 0, learn_units)
+        print(f"compiled work (learner kernels, compiled actions, Chipmunk through cffi): "
+              f"{share:.0%} of the current units' CPU time")  # fmt: skip
+        print(f"learning units: {learn_cur:,.0f} core-s projected now, {learn_floor:,.0f} "
+              f"core-s if no Python ran around the compiled work; with the MI units "
+              f"({n_mi * mi_new:,.0f} core-s): {(learn_floor + n_mi * mi_new) / 7200:.2f} h "
+              f"on 2 cores")  # fmt: skip
     return 0 if identical else 1
 
 

@@ -39,6 +39,81 @@ def test_fast_and_public_paths_are_bit_identical():
     assert runs[0].tobytes() == runs[1].tobytes()
 
 
+def _random_actions(physics, rng, n):
+    """Pushes of both bodies at random points and directions and, for v2, turns."""
+    f = physics.push_force
+    for _ in range(n):
+        if rng.uniform() < 0.25:
+            yield ("turn", int(rng.integers(0, 3)), float(rng.choice((-1.0, 1.0))))
+            continue
+        body, angle = int(rng.integers(0, 2)), rng.uniform(0, 2 * math.pi)
+        local = (0.0, 0.0) if body == DISC else physics.hook_geometry.points[rng.integers(0, 3)]
+        yield (body, local, f * math.cos(angle), f * math.sin(angle))
+
+
+def test_compiled_actions_equal_the_cffi_path_bit_for_bit():
+    # The compiled push and turn call the same C functions: every body, every action, exactly.
+    physics = {c: TablePhysics(fast=True, compiled=c) for c in (True, False)}
+    placements = [((0.3, 0.0), (-0.2, -0.4), 0.5), ((0.5, 0.5), (0.0, 0.0), 2.0),
+                  ((-3.6, 3.6), (-3.0, 3.2), -1.0)]  # fmt: skip
+    for placement in placements:
+        for p in physics.values():
+            p.place(*placement)
+        assert physics[True]._addr is not None and physics[False]._addr is None
+        for action in _random_actions(physics[False], np.random.default_rng(7), 60):
+            if action[0] == "turn":
+                states = [p.turn_read(*action[1:]) for p in physics.values()]
+            else:
+                states = [p.push_read(*action) for p in physics.values()]
+            assert states[0] == states[1] == physics[False].read()
+            assert physics[True].max_point_speed() == physics[False].max_point_speed()
+
+
+def test_compiled_physics_copies_continue_bit_for_bit():
+    import copy
+    import pickle
+
+    physics = TablePhysics()
+    physics.place((0.3, 0.0), (-0.2, -0.4), 0.5)
+    actions = list(_random_actions(physics, np.random.default_rng(1), 20))
+    for action in actions[:10]:
+        physics.push(*action) if action[0] != "turn" else physics.turn(*action[1:])
+    clones = [copy.deepcopy(physics), pickle.loads(pickle.dumps(physics))]
+    for p in [physics] + clones:
+        for action in actions[10:]:
+            p.push(*action) if action[0] != "turn" else p.turn(*action[1:])
+    assert all(c._addr is not None and c._addr != physics._addr for c in clones)
+    assert clones[0].read() == clones[1].read() == physics.read()
+
+
+def test_compiled_path_falls_back_where_its_probe_fails(monkeypatch):
+    from domains.mediated import physics as module
+
+    monkeypatch.setattr(module, "_COMPILED", None)
+    monkeypatch.setattr(module, "_probe", lambda table: False)
+    fallback = TablePhysics()
+    fallback.place((0.3, 0.0), (-0.2, -0.4), 0.5)
+    assert fallback._addr is None  # the cffi path
+    monkeypatch.setattr(module, "_COMPILED", None)
+    monkeypatch.setattr(module._ccall, "_TABLE", None)
+    monkeypatch.setattr(module._ccall, "_supported_platform", lambda: False)
+    assert module._ccall.table(module._ffi, module._lib) is None
+    reference = TablePhysics(compiled=False)
+    for p in (fallback, reference):
+        p.place((0.3, 0.0), (-0.2, -0.4), 0.5)
+    assert fallback.push_read(DISC, (0.0, 0.0), 1.0, 2.0) == reference.push_read(
+        DISC, (0.0, 0.0), 1.0, 2.0
+    )
+
+
+def test_the_probe_passes_here():
+    # On the platforms CI runs on the compiled path must be in use, not silently off.
+    from domains.mediated import physics as module
+
+    if module._ccall._supported_platform():
+        assert module._compiled_table() is not None
+
+
 def test_hook_cannot_be_pushed_through_the_wall_or_the_disc():
     physics = TablePhysics()
     physics.place((0.0, -3.5), (0.0, -3.0), 0.0)

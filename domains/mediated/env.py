@@ -391,11 +391,12 @@ solver_iterations
         c, s = math.cos(angle), math.sin(angle)
         return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
 
-    def _read_state(self):
-        """Read the bodies after physics ran: the points of the state, the observation's
-        distances and the set of no-op actions (:meth:`noop_table`), computed here only
-        (no-op actions move nothing and skip this)."""
-        dx, dy, hx, hy, angle = self.physics.read()
+    def _read_state(self, bodies=None):
+        """Read the bodies after physics ran (or take ``bodies``, what ``physics.read()``
+        returns): the points of the state, the observation's distances and the set of no-op
+        actions (:meth:`noop_table`), computed here only (no-op actions move nothing and skip
+        this)."""
+        dx, dy, hx, hy, angle = self.physics.read() if bodies is None else bodies
         c, s = math.cos(angle), math.sin(angle)
         (tx, ty), (kx, ky), (ex, ey) = self._hook_local
         tip_x, tip_y = hx + c * tx - s * ty, hy + s * tx + c * ty
@@ -690,8 +691,7 @@ solver_iterations
             if turn is None:
                 self._push(k, (a - 1) % 4)
             else:
-                self.physics.turn(*turn)
-                self._read_state()
+                self._read_state(self.physics.turn_read(*turn))
         if pick != self._pick:
             obs = self._obs_view
             obs[_OBS_PICK + self._pick] = 0.0
@@ -756,8 +756,9 @@ solver_iterations
             fx, fy = f * e2x, f * e2y
         else:
             fx, fy = -f * e2x, -f * e2y
-        self.physics.push(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
-        self._read_state()
+        self._read_state(
+            self.physics.push_read(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
+        )
 
     def _info(self):
         disc, tip, corner, end, _, angle = self._state

@@ -58,6 +58,10 @@ except ImportError:  # pragma: no cover - depends on the installed pymunk
     _lib = _ffi = None
     _FAST = False
 
+from domains.mediated import _ccall
+
+_COMPILED = None  # the C function table once its probe passed, or False
+
 # pymunk.Transform.identity(), as pymunk.Poly passes it
 _IDENTITY = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0)
 
@@ -259,6 +263,11 @@ class TablePhysics:
     fast : bool, default True
         Call Chipmunk through pymunk's cffi handle in the substep loop (bit-identical to the
         public API, 2-3x cheaper per call). ``False`` uses only pymunk's public methods.
+    compiled : bool, default True
+        With ``fast``, make each push and turn, and the read after it, in one numba call that
+        calls the same Chipmunk functions directly (``domains.mediated._ccall``; ~2x cheaper
+        per action again). Used only where a probe finds it bit-identical to the cffi path,
+        once per process; elsewhere the cffi path runs.
 
     Notes
     -----
@@ -285,9 +294,14 @@ class TablePhysics:
     1.2
     """
 
-    def __init__(self, config: PhysicsConfig | None = None, *, fast: bool = True):
+    def __init__(
+        self, config: PhysicsConfig | None = None, *, fast: bool = True, compiled: bool = True
+    ):
         self.config = config if config is not None else PhysicsConfig()
         self.fast = bool(fast) and _FAST
+        self.compiled = bool(compiled) and self.fast
+        self._table = None  # _ccall's function table, looked up by the first place()
+        self._addr = None  # (space, static body, disc, hook) as integers, for self._table
         self.hook_geometry = HookGeometry(
             self.config.hook_long, self.config.hook_short, self.config.hook_thickness
         )
@@ -306,6 +320,7 @@ class TablePhysics:
         state = self.__dict__.copy()
         for name in ("space", "bodies", "shapes", "_handles", "_vectors"):
             state.pop(name, None)
+        state["_addr"] = state["_table"] = None  # this process's addresses
         return state
 
     def __setstate__(self, state):
@@ -426,14 +441,21 @@ class TablePhysics:
         self._set_scene((0.0, 0.0), None, 0.0, hook=False)
         self._run(self.bodies[0], (0.0, 0.0), 1.0, 0.0)
         moved = self.disc_position()[0]
-        self.space = self.bodies = self.shapes = None
+        self.space = self.bodies = self.shapes = self._addr = None
         return self.config.push_distance / moved
 
     def _set_scene(self, disc_xy, hook_xy, hook_angle, *, hook=True):
+        self._addr = None
         if self.fast:
             scene = self._build_raw(disc_xy, hook_xy, hook_angle, hook=hook)
             # fast: the cpSpace / cpBody / hook cpShape handles stand in for pymunk's objects
             self.space, self.bodies, self.shapes = scene, scene.dynamic, scene.hook_shapes
+            if self.compiled and hook:
+                if self._table is None:
+                    self._table = _compiled_table()
+                if self._table is not None:
+                    handles = (scene.space, scene.static, *scene.dynamic)
+                    self._addr = tuple(_ccall.address(_ffi, h) for h in handles)
         else:
             self.space, self.bodies, self.shapes = self._build(
                 disc_xy, hook_xy, hook_angle, hook=hook
@@ -469,7 +491,7 @@ class TablePhysics:
                 break
             t0, a0, t1 = t1, a1, t1 + (target - a1) * (t1 - t0) / (a1 - a0)
             a1 = angle_for(t1)
-        self.space = self.bodies = self.shapes = None
+        self.space = self.bodies = self.shapes = self._addr = None
         return t1
 
     def place(self, disc_xy, hook_xy, hook_angle, disc_angle=0.0) -> None:
@@ -553,14 +575,38 @@ class TablePhysics:
         counter-clockwise) for ``n_push`` substeps, then ``n_settle`` without, each split into
         ``turn_substeps`` engine steps; then let go. A free hook turns by ``turn_angle`` and the
         held point drifts by at most ~4.5 cm (a half turn); a disc in the way is swept along."""
-        self._turn(self.hook_geometry.points[point_index], sign * self.turn_torques[point_index])
+        self.turn_read(point_index, sign)
+
+    def turn_read(self, point_index: int, sign: float) -> tuple[float, float, float, float, float]:
+        """:meth:`turn`, then :meth:`read` (in one compiled call where available)."""
+        local = self.hook_geometry.points[point_index]
+        torque = sign * self.turn_torques[point_index]
         self._history.append(("turn", point_index, sign))
+        if self._addr is None:
+            self._turn(local, torque)
+            return self.read()
+        cfg = self.config
+        n = cfg.turn_substeps
+        space, static, disc, hook = self._addr
+        return _ccall.turn(self._table, space, static, disc, hook, local[0], local[1], torque,
+                           cfg.n_push * n, cfg.n_settle * n, cfg.dt / n)  # fmt: skip
 
     def push(self, body_index: int, local_point, fx: float, fy: float) -> None:
         """One action: the force (fx, fy) [N], fixed in the world, at ``local_point`` (body
         frame) of body ``DISC`` or ``HOOK`` for ``n_push`` substeps, then ``n_settle`` without."""
-        self._run(self.bodies[body_index], local_point, fx, fy)
+        self.push_read(body_index, local_point, fx, fy)
+
+    def push_read(self, body_index: int, local_point, fx: float, fy: float):
+        """:meth:`push`, then :meth:`read` (in one compiled call where available)."""
         self._history.append((body_index, local_point, fx, fy))
+        if self._addr is None:
+            self._run(self.bodies[body_index], local_point, fx, fy)
+            return self.read()
+        cfg = self.config
+        space, _, disc, hook = self._addr
+        return _ccall.push(self._table, space, disc, hook, hook if body_index else disc,
+                           local_point[0], local_point[1], fx, fy, cfg.n_push, cfg.n_settle,
+                           cfg.dt)  # fmt: skip
 
     # -- reading --------------------------------------------------------------------------
     def read(self) -> tuple[float, float, float, float, float]:
@@ -659,6 +705,42 @@ class TablePhysics:
         hook.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(disc)
         self.space.reindex_shapes_for_body(hook)
+
+
+def _compiled_table():
+    """The C function table of ``_ccall``, if its push and turn are bit-identical to the cffi
+    path on a probe (checked once per process); else None."""
+    global _COMPILED
+    if _COMPILED is None:
+        _COMPILED = False  # also while probing: the probe's own objects use the cffi path
+        table = _ccall.table(_ffi, _lib) if _FAST else None
+        if table is not None and _probe(table):
+            _COMPILED = table
+    return None if _COMPILED is False else _COMPILED
+
+
+def _probe(table) -> bool:
+    # Pushes of both bodies at several points, hook-disc contacts and turns about each point.
+    reference = TablePhysics(fast=True, compiled=False)
+    compiled = TablePhysics(fast=True, compiled=False)
+    compiled.compiled, compiled._table = True, table
+    reference._turn_torques = compiled._turn_torques = (40.0, 60.0, 80.0)  # any will do
+    f = reference.push_force
+    actions = [(DISC, (0.0, 0.0), -f, 0.3 * f), (HOOK, reference.hook_geometry.points[2], 0.0, f),
+               (HOOK, reference.hook_geometry.points[0], -0.7 * f, -0.7 * f), ("turn", 1, 1.0),
+               (DISC, (0.0, 0.0), -f, 0.0), ("turn", 0, -1.0), ("turn", 2, 1.0)]  # fmt: skip
+    for physics in (reference, compiled):
+        physics.place((0.6, 0.2), (-0.4, 0.0), 0.4)
+    for action in actions:
+        if action[0] == "turn":
+            reference.turn(*action[1:])
+            state = compiled.turn_read(*action[1:])
+        else:
+            reference.push(*action)
+            state = compiled.push_read(*action)
+        if state != reference.read() or compiled.read() != state:
+            return False
+    return compiled.max_point_speed() == reference.max_point_speed()
 
 
 def _new_vectors():
