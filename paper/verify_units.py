@@ -4,6 +4,7 @@
     python paper/verify_units.py --results paper/results/paper-v2 --kind learn --count 2
     python paper/verify_units.py --study [--domain gridworld] --kind learn --count 2
     python paper/verify_units.py --knn --count 2      # the MI units with the kNN estimate
+    python paper/verify_units.py --kind all --against results/rerun   # a rerun's units instead
 
 Each selected unit of the grid of ``examples/reproduce_table1.py`` is run again from its
 configuration alone (``domains.mediated.units.run_unit``, in this process) and compared with the
@@ -13,8 +14,10 @@ every variable but the timings must be identical, and the stored file must match
 With ``--study`` the units are those of the validation study (``examples/validation_study.py``,
 its grid at the scale its ``runs.jsonl`` records) under ``paper/results/study`` or ``--results``.
 Use it after changing a kernel that should not change results (a faster algorithm, threads), or
-on a new machine. At the paper scale an MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if
-any unit differs or is missing.
+on a new machine. ``--against DIR`` recomputes nothing: it compares the stored units with those
+another run of the same grid wrote to ``DIR/units`` (``reproduce_table1.py --out DIR``, e.g. a
+fresh paper-scale run), each of them verified against its digest first. At the paper scale an
+MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if any unit differs or is missing.
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ def main(argv=None) -> int:
     parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
     parser.add_argument("--first", type=int, default=0, help="index of the first unit")
     parser.add_argument("--count", type=int, default=None, help="units to check (all)")
+    parser.add_argument("--against", type=Path, default=None,
+                        help="compare with another run's --out DIR instead")  # fmt: skip
     args = parser.parse_args(argv)
     if args.domain is not None and not args.study:
         parser.error("--domain needs --study")
@@ -67,6 +72,12 @@ def main(argv=None) -> int:
         print(f"{directory}: no stored units to verify")
         return 1
     store = UnitStore(directory)
+    other = None
+    if args.against is not None:
+        if not (args.against / "units").is_dir():
+            print(f"{args.against / 'units'}: no units to compare with")
+            return 1
+        other = UnitStore(args.against / "units")
     if args.study:
         protocol = vs.load_protocol()
         if args.domain is not None and args.domain not in protocol["domains"]:
@@ -105,7 +116,14 @@ def main(argv=None) -> int:
             bad += 1
             continue
         t = time.perf_counter()
-        diff = differing(compute(unit), store.load(unit))
+        if other is not None:
+            status = other.check(unit)
+            if status != "ok":
+                print(f"{name}: {'not in ' + str(args.against) if status == 'missing' else status}",
+                      flush=True)  # fmt: skip
+                bad += 1
+                continue
+        diff = differing(compute(unit) if other is None else other.load(unit), store.load(unit))
         bad += bool(diff)
         verdict = f"differs in {', '.join(diff)}" if diff else "identical"
         print(f"{name}: {verdict} ({time.perf_counter() - t:.1f} s)", flush=True)

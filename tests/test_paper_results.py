@@ -89,6 +89,29 @@ def test_current_code_recomputes_a_committed_learning_unit_exactly(capsys):
     assert "1 of 1 units identical" in capsys.readouterr().out
 
 
+def test_verify_units_compares_a_reruns_units_without_recomputing(tmp_path, capsys):
+    # --against: the committed units against another run's; a unit that differs, or is absent,
+    # fails it (the copies stand in for a fresh run of the grid).
+    from infocontrol.results import UnitStore
+
+    cfg = rt.results_config(PAPER_SCALE)
+    units = [u for u in rt.build_units(cfg) if u["kind"] == "mi"][:2]
+    committed, rerun = UnitStore(PAPER_SCALE / "units"), UnitStore(tmp_path / "units")
+    for unit in units:
+        rerun.save(unit, committed.load(unit))
+    assert verify_units.main(["--count", "2", "--against", str(tmp_path)]) == 0
+    assert "2 of 2 units identical" in capsys.readouterr().out
+    changed = committed.load(units[1])
+    changed["expected_mutual_information"][...] += 1e-12
+    rerun.path(units[1]).unlink()
+    rerun.save(units[1], changed)
+    assert verify_units.main(["--count", "3", "--against", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "differs in expected_mutual_information" in out
+    assert f"not in {tmp_path}" in out and "1 of 3 units identical" in out
+    assert verify_units.main(["--against", str(tmp_path / "nowhere")]) == 1
+
+
 def test_current_code_recomputes_committed_study_units_exactly(capsys):
     # The validation study's units (paper/results/study): the first gridworld MI and learning
     # units, the cheapest of the study (~2 s together).
