@@ -4,8 +4,10 @@ The peer is the least any environment on this scene must do: a bare loop that re
 pushes (body, point, force) and turns (held point, torque; world v2) on the same scene, with the
 same substeps and force calls, and rebuilds the space at the same episode starts, but computes no
 frame, observation, noise, reward or info. It is measured twice: with pymunk's public API (what a
-user writes) and with the raw cffi calls the environment uses (the floor). The environment's rate
-is reported per core (one process) and as a fraction of each bare loop, measured in the same run.
+user writes) and with raw cffi calls for the substeps (the environment's own fallback path; the
+environment now makes each action in one compiled call, ``domains.mediated._ccall``, so it can
+beat this loop). The environment's rate is reported per core (one process) and as a fraction of
+each bare loop, measured in the same run.
 
     python benchmarks/bench_env.py [--steps 100000] [--frame world] [--scenario mixed] [--world v2]
 """

@@ -20,7 +20,10 @@ which is 2-3x cheaper per call than the public wrappers and calls the very same 
 both paths give bit-identical trajectories (a test checks it). The space of every episode is built
 through the same handle too, with the very calls, in the same order, that pymunk's constructors
 make (5x cheaper than creating pymunk's Python objects). If that private module is missing in
-some pymunk version, the public API is used instead.
+some pymunk version, the public API is used instead. On top of it, a whole push or turn and the
+read after it run in one numba call that calls the same C functions by address
+(``domains.mediated._ccall``), wherever a probe finds that bit-identical to the cffi path;
+``benchmarks/bench_env.py`` measures both against bare loops.
 """
 
 from __future__ import annotations
