@@ -33,35 +33,20 @@ from dataclasses import dataclass
 
 import pymunk
 
+from domains.mediated import _ccall
+
 try:  # the same C functions as pymunk's public methods, without the wrapper overhead
     from pymunk._chipmunk_cffi import ffi as _ffi
     from pymunk._chipmunk_cffi import lib as _lib
 
-    _FAST = all(
-        hasattr(_lib, name)
-        for name in (
-            "cpSpaceStep",
-            "cpBodyApplyForceAtWorldPoint",
-            "cpBodyLocalToWorld",
-            "cpBodyGetPosition",
-            "cpBodyGetAngle",
-            "cpBodySetTorque",
-            "cpPivotJointNew2",
-            "cpSpaceNew",
-            "cpBodyNewStatic",
-            "cpSegmentShapeNew",
-            "cpCircleShapeNew",
-            "cpPolyShapeNew",
-            "cpGearJointNew",
-            "cpShapePointQuery",
-        )
-    )
+    # the actions' functions (those the compiled path calls too), then the scene builder's
+    _BUILD = ("cpSpaceNew", "cpBodyNewStatic", "cpSegmentShapeNew", "cpCircleShapeNew",
+              "cpPolyShapeNew", "cpGearJointNew", "cpShapePointQuery")  # fmt: skip
+    _FAST = all(hasattr(_lib, name) for name in _ccall.FUNCTIONS + _BUILD)
     _PUSH_CALLS = (_lib.cpSpaceStep, _lib.cpBodyApplyForceAtWorldPoint, _lib.cpBodyLocalToWorld)
 except ImportError:  # pragma: no cover - depends on the installed pymunk
     _lib = _ffi = None
     _FAST = False
-
-from domains.mediated import _ccall
 
 _COMPILED = None  # the C function table once its probe passed, or False
 
