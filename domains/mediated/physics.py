@@ -253,9 +253,9 @@ class TablePhysics:
         public API, 2-3x cheaper per call). ``False`` uses only pymunk's public methods.
     compiled : bool, default True
         With ``fast``, make each push and turn, and the read after it, in one numba call that
-        calls the same Chipmunk functions directly (``domains.mediated._ccall``; ~2x cheaper
-        per action again). Used only where a probe finds it bit-identical to the cffi path,
-        once per process; elsewhere the cffi path runs.
+        calls the same Chipmunk functions directly (``domains.mediated._ccall``: no Python
+        between the engine steps). Used only where a probe finds it bit-identical to the cffi
+        path, once per process; elsewhere the cffi path runs.
 
     Notes
     -----
