@@ -1,8 +1,8 @@
 """Chipmunk's substep loops in compiled code: numba calling the engine's C functions directly.
 
 An action is 10 engine steps (a turn 80) plus a force or torque before each pushed one and a
-read of both bodies after; through cffi each of those calls costs ~0.2 us of Python on top of
-the C work, about as much as the step itself. Here one numba call makes a whole push or turn.
+read of both bodies after; through cffi each of those calls adds its Python call and argument
+conversion to the C work. Here one numba call makes a whole push or turn.
 
 The C functions are reached by address (``ffi.addressof(lib, name)`` of pymunk's own cffi
 module: the very functions that the cffi path and pymunk's public methods call) and called
