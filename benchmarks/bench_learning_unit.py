@@ -104,7 +104,7 @@ class CompiledTime:
         from domains.mediated import _ccall
         from infocontrol._kernels import lean, qlambda
 
-        self.physics, self.ccall, self.lean, self.qlambda = physics, _ccall, lean, qlambda
+        self.physics = physics
         self.targets = [(lean, "learn"), (lean, "greedy"), (qlambda, "agent"), (_ccall, "push"),
                         (_ccall, "turn")]  # fmt: skip
         self.kernel_seconds = self.c_seconds = 0.0

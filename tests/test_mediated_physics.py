@@ -95,7 +95,6 @@ def test_compiled_path_falls_back_where_its_probe_fails(monkeypatch):
     fallback.place((0.3, 0.0), (-0.2, -0.4), 0.5)
     assert fallback._addr is None  # the cffi path
     monkeypatch.setattr(module, "_COMPILED", None)
-    monkeypatch.setattr(module._ccall, "_TABLE", None)
     monkeypatch.setattr(module._ccall, "_supported_platform", lambda: False)
     assert module._ccall.table(module._ffi, module._lib) is None
     reference = TablePhysics(compiled=False)

@@ -198,9 +198,6 @@ def turn(fp, space, static, disc, hook, lx, ly, torque, n_push, n_settle, h):
     return _read(fp, disc, hook)
 
 
-_TABLE = None  # the function addresses, or False once found unavailable
-
-
 def _supported_platform() -> bool:
     machine = platform.machine().lower()
     return (
@@ -211,14 +208,11 @@ def _supported_platform() -> bool:
 
 
 def table(ffi, lib):
-    """The address table for :func:`push` and :func:`turn`, or None where they cannot run."""
-    global _TABLE
-    if _TABLE is None:
-        _TABLE = False
-        if _supported_platform() and all(hasattr(lib, name) for name in FUNCTIONS):
-            _TABLE = np.array([address(ffi, ffi.addressof(lib, name)) for name in FUNCTIONS],
-                              dtype=np.uint64)  # fmt: skip
-    return None if _TABLE is False else _TABLE
+    """The address table for :func:`push` and :func:`turn`, or None where they cannot run
+    (``physics._compiled_table`` keeps the one a probe accepted)."""
+    if not (_supported_platform() and all(hasattr(lib, name) for name in FUNCTIONS)):
+        return None
+    return np.array([address(ffi, ffi.addressof(lib, n)) for n in FUNCTIONS], dtype=np.uint64)
 
 
 def address(ffi, handle) -> int:
