@@ -317,30 +317,36 @@ def test_step_into_is_step_bit_for_bit(include_goal_distance):
             assert a.reset()[0].tobytes() == b.reset()[0].tobytes()
 
 
-@pytest.mark.parametrize("world", ["v1", "v2"])
-def test_no_op_table_steps_are_the_env_steps(world):
-    # The kernel's no-op step (infocontrol._kernels.lean) on the table against the env's own
-    # step: same observation, reward and flags at every step, the same numbers drawn (noise on,
-    # refills included), and the env continues from the committed steps as if it made them.
+@pytest.mark.parametrize(("world", "compiled"), [("v1", False), ("v2", False), ("v2", True)])
+def test_table_steps_are_the_env_steps(world, compiled):
+    # The kernel's table step (infocontrol._kernels.lean) against the env's own step: no-ops,
+    # and with the compiled step (_cstep) pushes and turns too. Same observation, reward and
+    # flags at every step, the same numbers drawn (noise on, refills included), and the env
+    # continues from the committed steps as if it made them.
     from infocontrol import _lean
     from infocontrol._kernels.lean import _noop_step
 
     a = MediatedInteractionEnv(frame="world", scenario="mixed", world=world)
     b = MediatedInteractionEnv(frame="world", scenario="mixed", world=world)
+    b.compiled_step = compiled
     a.reset(seed=7)
     b.reset(seed=7)
     out = np.empty(11)
     actions = np.random.default_rng(3).integers(0, N_ACTIONS, size=3000).tolist()
-    made = 0
+    made = [0, 0, 0]
     for t, action in enumerate(actions):
         obs, reward, terminated, truncated, info = a.step(action)
         ftab, itab = b.noop_table()
-        if _noop_step(action, ftab, itab):
-            got = (0.0, False, bool(itab[_lean.I_STEPS] >= itab[_lean.I_MAX_STEPS]))
-            out[:] = ftab[_lean.F_OBS : _lean.F_OBS + 11]
+        ftab[_lean.F_RETURN] = 0.0
+        kind = _noop_step(action, ftab, itab, out)
+        made[kind] += 1
+        if kind:
+            flags = int(itab[_lean.I_FLAGS])
+            got = (float(ftab[_lean.F_RETURN]), bool(flags & 1), bool(flags & 2))
+            if kind == 1:
+                out[:] = ftab[_lean.F_OBS : _lean.F_OBS + 11]
+                assert info["pick"] == "center"
             assert b.noop_commit() == 1
-            made += 1
-            assert info["pick"] == "center"
         else:
             assert b.noop_commit() == 0
             got = b.step_into(action, out)
@@ -352,7 +358,8 @@ def test_no_op_table_steps_are_the_env_steps(world):
             assert a.reset()[0].tobytes() == b.reset()[0].tobytes()
         if t == 1500:  # a copy taken after table use continues identically
             b = copy.deepcopy(b)
-    assert made > 1000
+    assert made[1] > 1000
+    assert (made[2] > 500) if compiled else (made[2] == 0)
 
 
 def test_no_op_table_needs_a_reset():

@@ -115,16 +115,19 @@ def _evaluate(agent, env, n_episodes, seed_seq, max_steps):
             if stepper.noops is not None:
                 ftab, itab = table()
                 pos_view[0], pos_view[1] = t, steps
+                ftab[_lean.F_RETURN] = total
                 a = greedy(fbuf, ibuf, obs, ties, pos, ftab, itab)
                 made = commit()
                 t, steps = pos_view[0], pos_view[1]
+                if made:
+                    total = float(ftab[_lean.F_RETURN])
+                    if itab[_lean.I_KIND] == 1:  # went on from the no-op observation
+                        obs = ftab[_lean.F_OBS : _lean.F_OBS + obs.shape[0]].copy()
                 if a == -2:  # the block is used up
                     ties, t = rng.random(3 * _TIE_BLOCK), 0
-                    if made:  # the episode went on from the no-op observation
-                        obs = ftab[_lean.F_OBS : _lean.F_OBS + obs.shape[0]].copy()
                     continue
-                if a == -1:  # truncated on a no-op step (or the step limit)
-                    terminated, info = False, None
+                if a == -1:  # ended on a table step (or the step limit)
+                    terminated, info = bool(itab[_lean.I_FLAGS] & 1), None
                     break
                 if a < 0:
                     agent._raise(a, obs)
@@ -224,9 +227,11 @@ def run_learning(
     environment reports success by terminating). An environment that also offers the no-op
     table (``noop_table()`` / ``noop_commit()``, see ``infocontrol._lean``; the mediated
     environment does) has its no-op steps -- a rest, a pick out of reach -- made inside the
-    learner's numba kernel, with the learning update, returning to Python only for a step that
-    needs the environment itself: the same learner calls in the same order and the same
-    environment numbers, so the same results bit for bit.
+    learner's numba kernel, with the learning update, and its other steps too if the table
+    carries the environment's compiled step function (the mediated environment's pushes and
+    turns), returning to Python only for a step that needs the environment itself and for
+    resets: the same learner calls in the same order and the same environment numbers, so the
+    same results bit for bit.
 
     References
     ----------
@@ -343,13 +348,14 @@ def run_learning(
 
 
 def _learn_stretch(env, agent, stepper, action, total, length, start, stop, episodes):
-    """Learning steps ``start + 1 .. stop`` with the no-op steps inside the kernel.
+    """Learning steps ``start + 1 .. stop`` with the table steps inside the kernel.
 
     The same calls of the learner kernel, in the same order, as the plain loop of
     :func:`run_learning`: each call of ``_kl.learn`` learns the pending transition (the last
-    step the environment made itself), then makes the no-op steps that follow and learns from
-    them, until the environment must step (physics), an episode ends, or ``stop`` is reached.
-    Returns the next action and the running episode's return and length.
+    step the environment made itself), then makes the steps that follow from the
+    environment's table (no-ops, and the environment's compiled step where it has one) and
+    learns from them, until the environment must step in Python, an episode ends, or ``stop``
+    is reached. Returns the next action and the running episode's return and length.
     """
     table, commit = stepper.noops
     step_into, buf = stepper.step_into, stepper.obs
@@ -357,24 +363,33 @@ def _learn_stretch(env, agent, stepper, action, total, length, start, stop, epis
     upos = memoryview(agent._upos)  # item reads from Python ~3x cheaper than numpy's
     ep_return, ep_length, ep_end, ep_term = episodes
     step, code, reward = start, -1, 0.0
+    _f_return, _i_flags = _lean.F_RETURN, _lean.I_FLAGS
     while True:
         if upos[0] > _N_UNIFORMS - _UNIFORMS_PER_STEP:  # as QLambda._step does
             agent._refill()
         ftab, itab = table()
+        ftab[_f_return] = total
         action = learn(fbuf, ibuf, buf, reward, code, action, ftab, itab, stop - step)
         n = commit()
-        step += n
-        length += n
+        if n:
+            step += n
+            length += n
+            total = float(ftab[_f_return])
+            code = int(itab[_i_flags])  # the flags of the last step, made in the kernel
         if action < _kq.ENDED:
             agent._raise(action, buf)
         if action == _kq.ENDED:
             ep_return.append(total)
             ep_length.append(length)
             ep_end.append(step)
-            ep_term.append(1 if n == 0 and code & 1 else 0)
+            ep_term.append(code & 1)
             total, length = 0.0, 0
             obs, _ = env.reset()
             action = agent._begin(np.ascontiguousarray(obs, dtype=np.float64))
+            code = -1
+            if step == stop:
+                return action, total, length
+            continue  # the kernel makes the new episode's first steps where it can
         code = -1
         if step == stop:
             return action, total, length
