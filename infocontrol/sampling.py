@@ -118,8 +118,9 @@ def lean_noops(env, n_obs: int):
     """The environment's ``(noop_table, noop_commit)`` if it offers the no-op table
     (``infocontrol._lean``) on top of a lean ``step_into`` (:func:`lean_step_into`), else None.
 
-    With it, the learner's compiled loop makes the environment's no-op steps itself
-    (``infocontrol._kernels.lean``); ``domains.mediated.MediatedInteractionEnv`` offers it.
+    With it, the learner's compiled loop and :func:`random_walk`'s make the environment's
+    table steps themselves (``infocontrol._kernels.lean``: no-ops, and the environment's
+    compiled step if it has one); ``domains.mediated.MediatedInteractionEnv`` offers it.
     """
     if lean_step_into(env, n_obs) is None:
         return None
@@ -163,7 +164,10 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     The environment is reset whenever a step terminates or truncates; the transition into the
     final state is kept (its ``next_observations`` row is the final observation). Cost: one
     ``env.step`` per transition plus O(n_features) copying; memory 2 x n_transitions x
-    n_features float64. The environment is not closed.
+    n_features float64. The environment is not closed. An unwrapped environment with a lean
+    ``step_into`` (:func:`lean_step_into`) is stepped through it; one that also offers the step
+    table (:func:`lean_noops`, ``infocontrol._lean``) has its runs of table steps made in a
+    compiled loop (``infocontrol._kernels.lean.walk``): the same transitions, bit for bit.
 
     Examples
     --------
@@ -191,32 +195,64 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     rewards = np.zeros(n)
     episodes = np.zeros(n, dtype=np.int64)
     episode = 0
-    # The lean path writes each next observation straight into its row (checked like any).
+    # The lean path writes each next observation straight into its row (checked like any);
+    # with the environment's step table, runs of steps are made in the compiled walk.
     step_into = lean_step_into(env, obs.size)
-    for t in tqdm(range(n), disable=not progress, desc="random walk", leave=False):
-        observations[t] = obs
-        if step_into is not None:
-            nxt = next_observations[t]
-            reward, term, trunc = step_into(start + int(actions[t]), nxt)
-            nxt = _flat(nxt, t + 1)
-        else:
-            nxt, reward, term, trunc, _ = env.step(start + int(actions[t]))
-            nxt = _flat(nxt, t + 1)
-        if nxt.size != obs.size:
-            raise ValueError(
-                f"The environment's observation changed size from {obs.size} to {nxt.size} at "
-                f"step {t + 1}."
-            )
-        next_observations[t] = nxt
-        rewards[t] = float(reward)
-        terminated[t] = bool(term)
-        truncated[t] = bool(trunc)
-        episodes[t] = episode
-        if term or trunc:
-            episode += 1
-            nxt, _ = env.reset()
-            nxt = _flat(nxt, t + 1)
-        obs = nxt
+    table = lean_noops(env, obs.size)
+    if table is not None:
+        from infocontrol._kernels.lean import walk
+
+        flags = np.zeros(n, dtype=np.int64)
+    with tqdm(total=n, disable=not progress, desc="random walk", leave=False) as bar:
+        t, in_kernel = 0, table is not None
+        while t < n:
+            observations[t] = obs
+            if in_kernel:
+                ftab, itab = table[0]()
+                stop = walk(actions, start, t, n, ftab, itab, observations, next_observations,
+                            rewards, flags)  # fmt: skip
+                table[1]()
+                if stop > t:
+                    bad = ~np.isfinite(next_observations[t:stop]).all(axis=1)
+                    if bad.any():
+                        first = t + int(np.argmax(bad))
+                        _flat(next_observations[first], first + 1)
+                    terminated[t:stop] = flags[t:stop] & 1 != 0
+                    truncated[t:stop] = flags[t:stop] & 2 != 0
+                    episodes[t:stop] = episode
+                    bar.update(stop - t)
+                    t = stop
+                    if flags[t - 1]:
+                        episode += 1
+                        obs = _flat(env.reset()[0], t)
+                    else:  # the next step is one for the environment's Python
+                        obs, in_kernel = next_observations[t - 1], False
+                    continue
+            in_kernel = table is not None
+            if step_into is not None:
+                nxt = next_observations[t]
+                reward, term, trunc = step_into(start + int(actions[t]), nxt)
+                nxt = _flat(nxt, t + 1)
+            else:
+                nxt, reward, term, trunc, _ = env.step(start + int(actions[t]))
+                nxt = _flat(nxt, t + 1)
+            if nxt.size != obs.size:
+                raise ValueError(
+                    f"The environment's observation changed size from {obs.size} to {nxt.size} at "
+                    f"step {t + 1}."
+                )
+            next_observations[t] = nxt
+            rewards[t] = float(reward)
+            terminated[t] = bool(term)
+            truncated[t] = bool(trunc)
+            episodes[t] = episode
+            if term or trunc:
+                episode += 1
+                nxt, _ = env.reset()
+                nxt = _flat(nxt, t + 1)
+            obs = nxt
+            t += 1
+            bar.update(1)
     return Transitions(
         observations=observations,
         actions=actions,

@@ -88,18 +88,31 @@ def test_bad_environments_are_named():
         random_walk(gym.make("CartPole-v1"), 0)
 
 
-def test_lean_step_into_walk_equals_the_step_walk():
+@pytest.mark.parametrize(("world", "scenario"), [("v1", "mixed"), ("v2", "single")])
+def test_lean_walks_equal_the_step_walk(world, scenario):
+    # Four paths, one walk: the table with the compiled step (the default), the table with
+    # no-ops only, step_into for every step, Gymnasium's step for every step.
     from domains.mediated import MediatedInteractionEnv
+
+    class NoTableEnv(MediatedInteractionEnv):
+        noop_table = None
 
     class StepOnlyEnv(MediatedInteractionEnv):
         step_into = None
 
-    lean = random_walk(MediatedInteractionEnv(frame="fixpoint_fixpoint"), 3000, rng=4)
-    plain = random_walk(StepOnlyEnv(frame="fixpoint_fixpoint"), 3000, rng=4)
-    for field in ("observations", "actions", "next_observations", "terminated", "truncated",
-                  "rewards", "episodes"):  # fmt: skip
-        assert getattr(lean, field).tobytes() == getattr(plain, field).tobytes(), field
-    assert lean.n_episodes > 20
+    def make(cls, compiled=True):
+        env = cls(frame="fixpoint_fixpoint", world=world, scenario=scenario)
+        env.compiled_step = compiled
+        return env
+
+    walks = [random_walk(env, 3000, rng=4) for env in (make(MediatedInteractionEnv),
+             make(MediatedInteractionEnv, False), make(NoTableEnv), make(StepOnlyEnv))]  # fmt: skip
+    for other in walks[1:]:
+        for field in ("observations", "actions", "next_observations", "terminated",
+                      "truncated", "rewards", "episodes"):  # fmt: skip
+            assert getattr(walks[0], field).tobytes() == getattr(other, field).tobytes(), field
+    assert walks[0].n_episodes > 20
+    assert walks[0].terminated.sum() >= (3 if scenario == "single" else 0)  # successes too
 
 
 def test_a_wrapped_environment_is_stepped_through_its_wrappers():

@@ -164,3 +164,34 @@ def greedy(fbuf, ibuf, obs, ties, pos, ftab, itab):
             x = obs
         if itab[L.I_FLAGS] != 0 or (pos[2] > 0 and pos[1] >= pos[2]):
             return -1
+
+
+@njit(**JIT_STEP)
+def walk(actions, offset, t, stop, ftab, itab, observations, next_observations, rewards, flags):
+    """Transitions ``t, t + 1, ...`` of ``infocontrol.random_walk`` made from the table.
+
+    Row ``t`` of ``observations`` holds the current observation; each step made (action
+    ``offset + actions[t]``) writes its next observation, reward and flags (bit 0 terminated,
+    bit 1 truncated) into row ``t`` and carries the observation over into row ``t + 1``.
+    Stops before a step the table cannot make, after a step that ends the episode (the caller
+    resets), or at ``stop``; returns the index of the next transition.
+    """
+    n_obs = itab[L.I_N_OBS]
+    noop_obs = ftab[L.F_OBS : L.F_OBS + n_obs]
+    while t < stop:
+        nxt = next_observations[t]
+        kind = _noop_step(offset + actions[t], ftab, itab, nxt)
+        if kind == 0:
+            break
+        if kind == 1:
+            nxt[:] = noop_obs
+            rewards[t] = 0.0
+        else:
+            rewards[t] = ftab[L.F_REWARD]
+        flags[t] = itab[L.I_FLAGS]
+        t += 1
+        if flags[t - 1] != 0:
+            break
+        if t < stop:
+            observations[t] = nxt
+    return t
