@@ -27,6 +27,9 @@ from numba.extending import intrinsic
 from infocontrol import _lean as L
 
 from . import _ccall
+from .frames import push_vector
+
+_push_vector = njit(cache=True)(push_vector)  # the env's own Python, compiled
 
 N_ACTIONS = 17
 LOG = 128  # steps logged per table; the step is left to Python when the log is full
@@ -100,7 +103,17 @@ def _norm(x, y, top):
 
 @njit(cache=True)
 def hypot(x, y):
-    """``math.hypot(x, y)`` of CPython (3.11+), bit for bit."""
+    """``math.hypot(x, y)`` of CPython (3.11+), bit for bit (libm's ``hypot`` is not).
+
+    Examples
+    --------
+    >>> import math
+    >>> from domains.mediated._cstep import hypot
+    >>> hypot(3.0, 4.0)
+    5.0
+    >>> hypot(0.1, 0.7) == math.hypot(0.1, 0.7)
+    True
+    """
     x, y = abs(x), abs(y)
     top = 0.0
     if x > top:
@@ -197,16 +210,7 @@ def _make(a, f, it, obs):
                 body_angle = f[b + S_STATE + 10]
             e1x, e1y, e2x, e2y = _directions(it[j + J_IO], it[j + J_IX], it[j + J_IY], k, f,
                                              b + S_STATE, body_angle)  # fmt: skip
-        force = f[b + S_FORCE]
-        d = (a - 1) % 4
-        if d == 0:
-            fx, fy = force * e1x, force * e1y
-        elif d == 1:
-            fx, fy = -force * e1x, -force * e1y
-        elif d == 2:
-            fx, fy = force * e2x, force * e2y
-        else:
-            fx, fy = -force * e2x, -force * e2y
+        fx, fy = _push_vector(f[b + S_FORCE], (a - 1) % 4, e1x, e1y, e2x, e2y)
         dx, dy, hx, hy, angle = _ccall.push(
             fp, space, disc, hook, hook if k > 1 else disc, f[b + S_LOCAL + 2 * k],
             f[b + S_LOCAL + 2 * k + 1], fx, fy, it[j + J_N_PUSH], it[j + J_N_SETTLE], f[b + S_DT]

@@ -10,7 +10,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from .frames import FRAMES, PICKS, Frame, salient_points
+from .frames import FRAMES, PICKS, Frame, push_vector, salient_points
 from .physics import DISC, HOOK, PhysicsConfig, TablePhysics
 
 __all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "WORLDS", "action_meaning"]
@@ -841,16 +841,7 @@ solver_iterations
 
     def _push(self, k, j):
         """Push pick ``k`` along direction ``j`` of the frame (+e1, -e1, +e2, -e2), then read."""
-        e1x, e1y, e2x, e2y = self._directions(k, self.frame)
-        f = self.physics.push_force
-        if j == 0:
-            fx, fy = f * e1x, f * e1y
-        elif j == 1:
-            fx, fy = -f * e1x, -f * e1y
-        elif j == 2:
-            fx, fy = f * e2x, f * e2y
-        else:
-            fx, fy = -f * e2x, -f * e2y
+        fx, fy = push_vector(self.physics.push_force, j, *self._directions(k, self.frame))
         self._read_state(
             self.physics.push_read(DISC if k == 1 else HOOK, self._pick_local[k], fx, fy)
         )

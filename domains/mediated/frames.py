@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from types import MappingProxyType
 
-__all__ = ["Frame", "FRAMES", "POINTS", "PICKS"]
+__all__ = ["Frame", "FRAMES", "POINTS", "PICKS", "push_vector"]
 
 #: The five picking locations, in the order of the observation's one-hot and of the actions.
 PICKS = ("center", "disc", "hook_tip", "corner", "hook_end")
@@ -205,6 +205,24 @@ class Frame:
                 if abs(ax * by - ay * bx) >= _EPS:
                     return ax, ay, bx, by
         return ax, ay, -ay, ax
+
+
+def push_vector(force, j, e1x, e1y, e2x, e2y):
+    """The force [N] of a push of magnitude ``force`` along direction ``j`` of a frame
+    (0 +e1, 1 -e1, 2 +e2, 3 -e2), as ``(fx, fy)``; also compiled, for ``_cstep``.
+
+    Examples
+    --------
+    >>> push_vector(2.0, 3, 1.0, 0.0, 0.0, 1.0)
+    (-0.0, -2.0)
+    """
+    if j == 0:
+        return force * e1x, force * e1y
+    if j == 1:
+        return -force * e1x, -force * e1y
+    if j == 2:
+        return force * e2x, force * e2y
+    return -force * e2x, -force * e2y
 
 
 def _rebuild_frame(origin, x, y, name):
