@@ -27,11 +27,11 @@ from numba.extending import intrinsic
 from infocontrol import _lean as L
 
 from . import _ccall
-from .frames import push_vector
+from .env import _OBS_PICK, N_ACTIONS
+from .frames import _EPS, _Q_INDEX, push_vector
 
 _push_vector = njit(cache=True)(push_vector)  # the env's own Python, compiled
 
-N_ACTIONS = 17
 LOG = 128  # steps logged per table; the step is left to Python when the log is full
 
 # Int slots, from L.I_SIZE on.
@@ -57,8 +57,6 @@ S_SIGN = 45  # per action: the turn's sign
 S_LOG = S_SIGN + N_ACTIONS  # (fx, fy) of each logged push
 S_SIZE = S_LOG + 2 * LOG
 
-_OBS_PICK = 6
-_EPS = 1e-6
 _DBL_MIN = 2.2250738585072014e-308
 _SPLIT = 134217729.0  # 2**27 + 1, Veltkamp's constant
 
@@ -152,7 +150,7 @@ def _point(i, k, f, b):
     if i == 6:  # fixpoint
         return _base(k, f, b)
     if i == 7:  # next fixpoint: E -> K -> H -> E
-        return _base((0, 1, 4, 2, 3)[k], f, b)
+        return _base(_Q_INDEX[k], f, b)
     if i == 8:
         return 1.0, 0.0
     return 0.0, 1.0
