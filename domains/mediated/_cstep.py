@@ -8,7 +8,9 @@ success -- ``MediatedInteractionEnv._advance`` for a push or a turn, the same ar
 same order. Python's ``math.hypot`` is not libm's ``hypot``: :func:`hypot` is CPython's own
 algorithm (``vector_norm`` in ``Modules/mathmodule.c``: power-of-two scaling, exact squares,
 compensated sum, one correction of the square root). The environment uses the function only
-after a probe of every frame and action kind gave bit-identical steps (``env._compiled_step``).
+after a probe of every frame and action kind gave bit-identical steps
+(``steptable.compiled_step``). It imports only the modules below the environment (``spec``,
+``frames``, ``_ccall``), never ``env``.
 
 State, in the table's environment part (``itab[I_SIZE:]``, and ``ftab`` from ``itab[J_F]``):
 the five points and the hook's angle, the current observation, the constants of the episode
@@ -27,8 +29,8 @@ from numba.extending import intrinsic
 from infocontrol import _lean as L
 
 from . import _ccall
-from .env import _OBS_PICK, N_ACTIONS
 from .frames import _EPS, _Q_INDEX, push_vector
+from .spec import _OBS_PICK, N_ACTIONS
 
 _push_vector = njit(cache=True)(push_vector)  # the env's own Python, compiled
 

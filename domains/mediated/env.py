@@ -1,10 +1,15 @@
-"""The mediated-interaction task of Fleer & Ritter (2017) as a Gymnasium environment."""
+"""The mediated-interaction task of Fleer & Ritter (2017) as a Gymnasium environment.
+
+The environment's contract (constructor, ``reset``, ``step``, observation, info) lives here; it
+inherits the start placements from :mod:`.placement` and the learner's step table from
+:mod:`.steptable`; the fixed numbers (actions, scenarios, worlds) are :mod:`.spec`'s. Imports
+run one way: ``env`` -> ``steptable`` -> ``_cstep`` -> ``spec``, ``frames``, ``_ccall``.
+"""
 
 from __future__ import annotations
 
 import math
 import operator
-from types import MappingProxyType
 
 import gymnasium
 import numpy as np
@@ -12,76 +17,14 @@ from gymnasium import spaces
 
 from .frames import FRAMES, PICKS, Frame, push_vector, salient_points
 from .physics import DISC, HOOK, PhysicsConfig, TablePhysics
+from .placement import PlacementMixin
+from .spec import _BUFFER, _HOOK_PICKS, _OBS_PICK, N_ACTIONS, SCENARIOS, WORLDS, action_meaning
+from .steptable import StepTableMixin, compiled_step, probe_step
 
 __all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "WORLDS", "action_meaning"]
 
-SCENARIOS = ("single", "mediated", "mixed")
-N_ACTIONS = 17
-_DIRECTIONS = ("+e1", "-e1", "+e2", "-e2")
-_OBS_PICK = 6  # index of the pick's one-hot in the observation
-_BUFFER = 1024  # uniforms drawn per refill; plain floats are cheaper to use than Generator calls
-_HOOK_PICKS = ("hook_tip", "corner", "hook_end")
-_lean = _cstep = None  # infocontrol._lean and ._cstep, imported by the first noop_table()
 
-#: The worlds as named presets: frozen constructor values of :class:`MediatedInteractionEnv`
-#: (an explicit argument overrides its preset value). ``v1`` is the world of DOMAIN.md, kept
-#: bit for bit; ``v2`` (the default) adds a half turn about the held hook end and starts the
-#: ``mediated`` disc within 0.5 m of the range, chosen by the calibration study
-#: ``paper/calibrate_world.py`` (reasons: paper/DOMAIN_CHANGES.md).
-WORLDS = MappingProxyType(
-    {
-        "v1": MappingProxyType(
-            {"mediated_band": 1.0, "turn_picks": (), "turn_angle": math.pi, "turn_substeps": 8}
-        ),
-        "v2": MappingProxyType(
-            {
-                "mediated_band": 0.5,
-                "turn_picks": ("hook_end",),
-                "turn_angle": math.pi,
-                "turn_substeps": 8,
-            }
-        ),
-    }
-)
-
-
-def action_meaning(action: int) -> tuple[str, str]:
-    """The (pick, direction) of an action number.
-
-    Action 0 is rest (pick ``center``, no force); action ``1 + 4*k + j`` picks ``k`` in
-    (disc, hook_tip, corner, hook_end) and pushes along ``j`` in (+e1, -e1, +e2, -e2).
-
-    Parameters
-    ----------
-    action : int
-        An action number in [0, 16].
-
-    Returns
-    -------
-    tuple of str
-        The pick name and the direction (``"rest"`` for action 0).
-
-    Raises
-    ------
-    ValueError
-        If ``action`` is outside [0, 16].
-
-    Examples
-    --------
-    >>> action_meaning(0)
-    ('center', 'rest')
-    >>> action_meaning(1 + 4 * 2 + 3)
-    ('corner', '-e2')
-    """
-    a = operator.index(action)
-    if not 0 <= a < N_ACTIONS:
-        raise ValueError(f"The 'action' must be an int in the range [0, 16]. Got {action!r}.")
-    if a == 0:
-        return "center", "rest"
-    return PICKS[1 + (a - 1) // 4], _DIRECTIONS[(a - 1) % 4]
-
-
-class MediatedInteractionEnv(gymnasium.Env):
+class MediatedInteractionEnv(PlacementMixin, StepTableMixin, gymnasium.Env):
     """A disc, an L-shaped hook and a goal on a table; bring the disc into the goal area.
 
     The agent picks one of four locations on the objects (the disc centre, the hook's tip,
@@ -399,10 +342,6 @@ solver_iterations
         return self._uniforms[i]
 
     # -- geometry -------------------------------------------------------------------------
-    def _hook_points(self, x, y, angle):
-        c, s = math.cos(angle), math.sin(angle)
-        return tuple((x + c * lx - s * ly, y + s * lx + c * ly) for lx, ly in self._hook_local)
-
     def _read_state(self, bodies=None):
         """Read the bodies after physics ran (or take ``bodies``, what ``physics.read()``
         returns): the points of the state, the observation's distances and the set of no-op
@@ -439,49 +378,6 @@ solver_iterations
             | (not end_x * end_x + end_y * end_y <= r2) << 3
         ]
         self._in_goal = d2 <= self._goal2
-
-    def _disc_clear_of_hook(self, disc, hook_xy, angle) -> bool:
-        c, s = math.cos(angle), math.sin(angle)
-        limit = self.physics.config.disc_radius + self.placement_clearance
-        for (ax, ay), (bx, by), radius in self.physics.hook_geometry.capsules:
-            a = (hook_xy[0] + c * ax - s * ay, hook_xy[1] + s * ax + c * ay)
-            b = (hook_xy[0] + c * bx - s * by, hook_xy[1] + s * bx + c * by)
-            if _point_segment_distance(disc, a, b) < limit + radius:
-                return False
-        return True
-
-    def _sample_hook(self):
-        R = self.interaction_radius
-        for _ in range(10_000):
-            angle = math.tau * self._uniform() - math.pi
-            radius = R * math.sqrt(self._uniform())
-            phi = math.tau * self._uniform()
-            xy = (radius * math.cos(phi), radius * math.sin(phi))
-            if all(math.hypot(*p) <= R for p in self._hook_points(xy[0], xy[1], angle)):
-                return xy, angle
-        raise RuntimeError(  # pragma: no cover - only for absurd geometries
-            "Could not place the hook inside the interaction range; is it longer than the range?"
-        )
-
-    def _sample_disc(self, hook_xy, angle, r_low, r_high):
-        for _ in range(10_000):
-            radius = math.sqrt(r_low**2 + (r_high**2 - r_low**2) * self._uniform())
-            phi = math.tau * self._uniform()
-            disc = (radius * math.cos(phi), radius * math.sin(phi))
-            if radius > r_low and self._disc_clear_of_hook(disc, hook_xy, angle):
-                return disc
-        return None
-
-    def _place(self, scenario):
-        R = self.interaction_radius
-        while True:
-            hook_xy, angle = self._sample_hook()
-            if scenario == "single":
-                disc = self._sample_disc(hook_xy, angle, self.goal_radius, R)
-            else:
-                disc = self._sample_disc(hook_xy, angle, R, R + self.mediated_band)
-            if disc is not None:
-                return disc, hook_xy, angle
 
     # -- gymnasium API --------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -615,137 +511,6 @@ solver_iterations
             raise RuntimeError("MediatedInteractionEnv.noop_table called before reset.")
         return self._table(_compiled_step() if self.compiled_step else 0)
 
-    def _table(self, step_fn):
-        """:meth:`noop_table`, with the compiled step at address ``step_fn`` (0: none)."""
-        global _lean, _cstep
-        if self._noop is None:
-            if _lean is None:  # imported only by the learner that reads the table
-                from infocontrol import _lean
-
-                from . import _cstep
-            n_obs = self._obs.shape[0]
-            itab = np.zeros(_lean.I_SIZE + _cstep.J_SIZE, dtype=np.int64)
-            itab[_lean.I_N_ACTIONS], itab[_lean.I_MAX_STEPS] = N_ACTIONS, self.max_steps
-            itab[_lean.I_N_OBS] = n_obs
-            base = _lean.F_OBS + n_obs + _BUFFER  # the compiled step's part of ftab
-            ftab = np.zeros(base + _cstep.S_SIZE)
-            ftab[_lean.F_NOISE] = self.action_noise
-            self._fill_step_constants(ftab, itab, base)
-            # memoryviews: item writes from Python ~3x cheaper than numpy's
-            view = memoryview(itab)
-            self._noop = [ftab, itab, memoryview(ftab)[_lean.F_OBS : _lean.F_OBS + n_obs],
-                          ftab[_lean.F_OBS + n_obs : base], view, None,
-                          memoryview(ftab)[base : base + 11]]  # fmt: skip
-            self._table_stale = True
-        ftab, itab, obs, uniforms, view, copied, state = self._noop
-        if copied is not self._uniforms:  # refilled since the last table
-            uniforms[: len(self._uniforms)] = self._uniforms
-            self._noop[5] = self._uniforms
-            view[_lean.I_N_UNIFORMS] = len(self._uniforms)
-        view[_lean.I_NOOP_MASK] = 0 if self._in_goal else self._noop_actions
-        view[_lean.I_STEPS] = self._steps
-        view[_lean.I_CURSOR] = self._next_uniform
-        view[_lean.I_N_DONE] = 0
-        j = _lean.I_SIZE
-        view[j + _cstep.J_N_LOG] = 0
-        addresses = self.physics._addr
-        view[_lean.I_STEP_FN] = 0 if addresses is None else step_fn
-        if self._table_stale and addresses is not None:
-            (view[j + _cstep.J_SPACE], view[j + _cstep.J_STATIC], view[j + _cstep.J_DISC],
-             view[j + _cstep.J_HOOK]) = addresses  # fmt: skip
-            (d, t, k, e, c), state[10] = self._state[:5], self._state[5]
-            state[0], state[1], state[2], state[3], state[4] = d[0], d[1], t[0], t[1], k[0]
-            state[5], state[6], state[7], state[8], state[9] = k[1], e[0], e[1], c[0], c[1]
-            view[j + _cstep.J_IN_GOAL] = 1 if self._in_goal else 0
-            self._table_stale = False
-        obs[:] = self._obs_view
-        if self._pick:
-            obs[_OBS_PICK + self._pick] = 0.0
-            obs[_OBS_PICK] = 1.0
-        return ftab, itab
-
-    def _fill_step_constants(self, ftab, itab, base):
-        """The compiled step's constants in a new table (``_cstep``'s layout)."""
-        C, j = _cstep, _lean.I_SIZE
-        physics, cfg, frame = self.physics, self.physics.config, self.frame
-        itab[j + C.J_F] = base
-        # physics._table is the process's probed function table (physics._compiled_table),
-        # which lives as long as the process; None where the compiled physics is off.
-        table = physics._table
-        itab[j + C.J_FN] = 0 if table is None else table.ctypes.data
-        itab[j + C.J_IO], itab[j + C.J_IX] = frame._io, frame._ix
-        itab[j + C.J_IY] = -1 if frame._iy is None else frame._iy
-        itab[j + C.J_FIXED] = frame.fixed is not None
-        itab[j + C.J_N_PUSH], itab[j + C.J_N_SETTLE] = cfg.n_push, cfg.n_settle
-        itab[j + C.J_SUBSTEPS] = cfg.turn_substeps
-        itab[j + C.J_GOAL_DIST] = self.include_goal_distance
-        itab[j + C.J_MASKS : j + C.J_MASKS + 16] = self._noop_masks
-        ftab[base + C.S_LOCAL : base + C.S_LOCAL + 10] = np.ravel(self._pick_local)
-        ftab[base + C.S_FORCE] = physics.push_force
-        ftab[base + C.S_REACH2], ftab[base + C.S_GOAL2] = self._reach2, self._goal2
-        ftab[base + C.S_GOAL_REWARD], ftab[base + C.S_DT] = self.goal_reward, cfg.dt
-        if frame.fixed is not None:
-            ftab[base + C.S_FIXED : base + C.S_FIXED + 4] = frame.fixed
-        for a, turn in enumerate(self._turns):
-            itab[j + C.J_TURN + a] = -1 if turn is None else turn[0]
-            ftab[base + C.S_SIGN + a] = 0.0 if turn is None else turn[1]
-        if any(turn is not None for turn in self._turns):
-            ftab[base + C.S_TORQUE : base + C.S_TORQUE + 3] = physics.turn_torques
-
-    def noop_commit(self) -> int:
-        """Adopt the steps made in the table since :meth:`noop_table`; their number.
-
-        Examples
-        --------
-        >>> env = MediatedInteractionEnv(world="v1")
-        >>> _ = env.reset(seed=0)
-        >>> _ = env.noop_table()
-        >>> env.noop_commit()
-        0
-        """
-        if self._noop is None:
-            return 0
-        view = self._noop[4]
-        n = view[_lean.I_N_DONE]
-        if n:
-            self._steps, self._next_uniform = view[_lean.I_STEPS], view[_lean.I_CURSOR]
-            self._executed, self._noise = view[_lean.I_EXECUTED], bool(view[_lean.I_NOISE])
-            if view[_lean.I_SIZE + _cstep.J_N_LOG]:
-                self._adopt_compiled_steps()
-            if view[_lean.I_KIND] == 1 and self._pick:  # the last step was a no-op
-                obs = self._obs_view
-                obs[_OBS_PICK + self._pick] = 0.0
-                obs[_OBS_PICK] = 1.0
-                self._pick = 0
-            view[_lean.I_N_DONE] = 0
-        return n
-
-    def _adopt_compiled_steps(self):
-        """The state after the pushes and turns that the compiled step made, and their record
-        in the physics history (for copies)."""
-        C, j = _cstep, _lean.I_SIZE
-        ftab, itab = self._noop[0], self._noop[1]
-        base = int(itab[j + C.J_F])
-        f = ftab[base : base + C.S_OBS].tolist()
-        self._state = ((f[0], f[1]), (f[2], f[3]), (f[4], f[5]), (f[6], f[7]), (f[8], f[9]),
-                       f[10])  # fmt: skip
-        n_obs = self._obs.shape[0]
-        self._obs[:] = ftab[base + C.S_OBS : base + C.S_OBS + n_obs]
-        self._pick = int(itab[j + C.J_PICK])
-        self._noop_actions, self._in_goal = int(itab[j + C.J_NOOP]), bool(itab[j + C.J_IN_GOAL])
-        history, local = self.physics._history, self._pick_local
-        n_log = int(itab[j + C.J_N_LOG])
-        forces = ftab[base + C.S_LOG : base + C.S_LOG + 2 * n_log].tolist()
-        for i, a in enumerate(itab[j + C.J_LOG : j + C.J_LOG + n_log].tolist()):
-            turn = self._turns[a]
-            if turn is None:
-                k = 1 + (a - 1) // 4
-                history.append((DISC if k == 1 else HOOK, local[k], forces[2 * i],
-                                forces[2 * i + 1]))  # fmt: skip
-            else:
-                history.append(("turn", *turn))
-        itab[j + C.J_N_LOG] = 0
-
     def action_meaning(self, action: int) -> tuple[str, str]:
         """The (pick, direction) of an action number; see :func:`action_meaning`.
 
@@ -865,31 +630,6 @@ solver_iterations
         dx, dy = self._state[0]
         return dx * dx + dy * dy <= self._goal2
 
-    def _check_placement(self, disc, hook_xy, angle):
-        """Validate the explicit placement options of :meth:`reset` (finite, inside walls)."""
-        disc = _check_point(disc, "disc_position")
-        hook_xy = _check_point(hook_xy, "hook_position")
-        angle = _check_option_float(angle, "hook_angle")
-        cfg = self.physics.config
-        w = cfg.wall_half_size
-        if max(abs(disc[0]), abs(disc[1])) > w - cfg.disc_radius:
-            raise ValueError(
-                "The 'disc_position' option of MediatedInteractionEnv.reset must keep the disc "
-                f"inside the walls (|x|, |y| <= {w - cfg.disc_radius:g} m). Got {disc} instead."
-            )
-        c, s = math.cos(angle), math.sin(angle)
-        for box in self.physics.hook_geometry.boxes:
-            for lx, ly in box:
-                x, y = hook_xy[0] + c * lx - s * ly, hook_xy[1] + s * lx + c * ly
-                if max(abs(x), abs(y)) > w:
-                    raise ValueError(
-                        "The 'hook_position' and 'hook_angle' options of "
-                        "MediatedInteractionEnv.reset must keep the hook inside the walls "
-                        f"(|x|, |y| <= {w:g} m). Got hook_position={hook_xy}, "
-                        f"hook_angle={angle} instead."
-                    )
-        return disc, hook_xy, angle
-
     # -- introspection helpers (used by the figures, the scripted controller, the tests) ---
     def pick_position(self, pick: str | int) -> tuple[float, float]:
         """World position [m] of a picking location in the current configuration."""
@@ -911,70 +651,15 @@ solver_iterations
         return draw_world(self, size=self.render_size)
 
 
-_STEP = None  # the compiled step's address once probed; 0 where it is not used
-
-
 def _compiled_step() -> int:
     """The address of ``_cstep.step`` if, in this process, it makes every probed step bit for
     bit as :meth:`MediatedInteractionEnv.step_into` does; else 0 (probed once)."""
-    global _STEP
-    if _STEP is None:
-        _STEP = 0  # also while probing: the probe's reference uses no compiled step
-        from . import _cstep
-
-        if _probe_step(_cstep.step.address):
-            _STEP = _cstep.step.address
-    return _STEP
+    return compiled_step(MediatedInteractionEnv)
 
 
 def _probe_step(address) -> bool:
-    # Every frame in both worlds (pushes of each pick, turns in v2, the degenerate frames of
-    # the disc), with action noise, episode ends and the goal distance: the compiled step
-    # driven by the learner kernel's own table step against the Python one.
-    from infocontrol import _lean as L
-    from infocontrol._kernels.lean import _noop_step
-
-    rng = np.random.default_rng(12345)
-    for world in WORLDS:
-        for i, frame in enumerate(FRAMES):
-            kwargs = dict(frame=frame, scenario="single", world=world, max_steps=12,
-                          include_goal_distance=i % 2 == 1)  # fmt: skip
-            reference, compiled = MediatedInteractionEnv(**kwargs), MediatedInteractionEnv(**kwargs)
-            reference.compiled_step = False
-            if compiled.reset(seed=i)[0].tobytes() != reference.reset(seed=i)[0].tobytes():
-                return False
-            if compiled.physics._addr is None:
-                return False
-            n_obs = reference._obs.shape[0]
-            out_r, out_c = np.empty(n_obs), np.empty(n_obs)
-            for a in rng.integers(0, N_ACTIONS, 40).tolist():
-                made = reference.step_into(a, out_r)
-                ftab, itab = compiled._table(address)
-                ftab[L.F_RETURN] = 0.0
-                kind = _noop_step(a, ftab, itab, out_c)
-                compiled.noop_commit()
-                if kind == 0:
-                    result = compiled.step_into(a, out_c)
-                else:
-                    flags = int(itab[L.I_FLAGS])
-                    result = (float(ftab[L.F_RETURN]), bool(flags & 1), bool(flags & 2))
-                    if kind == 1:
-                        out_c[:] = ftab[L.F_OBS : L.F_OBS + n_obs]
-                if (
-                    result != made
-                    or out_c.tobytes() != out_r.tobytes()
-                    or compiled._state != reference._state
-                    or compiled._obs.tobytes() != reference._obs.tobytes()
-                    or (compiled._pick, compiled._noop_actions, compiled._in_goal)
-                    != (reference._pick, reference._noop_actions, reference._in_goal)
-                    or compiled.physics._history != reference.physics._history
-                    or compiled.physics.read() != reference.physics.read()
-                ):
-                    return False
-                if made[1] or made[2]:
-                    reference.reset()
-                    compiled.reset()
-    return True
+    """Whether the compiled step at ``address`` passes the probe (:func:`steptable.probe_step`)."""
+    return probe_step(address, MediatedInteractionEnv)
 
 
 def _check_float(value, name, low, high=math.inf):
@@ -1016,42 +701,3 @@ def _as_action(action) -> int:
         return operator.index(action)
     except TypeError:
         return -1
-
-
-def _check_option_float(value, name) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating | np.integer):
-        raise TypeError(
-            f"The '{name}' option of MediatedInteractionEnv.reset must be a finite float. "
-            f"Got {value!r} instead."
-        )
-    if not math.isfinite(value):
-        raise ValueError(
-            f"The '{name}' option of MediatedInteractionEnv.reset must be a finite float. "
-            f"Got {value!r} instead."
-        )
-    return float(value)
-
-
-def _check_point(value, name) -> tuple[float, float]:
-    try:
-        x, y = value
-    except (TypeError, ValueError):
-        raise TypeError(
-            f"The '{name}' option of MediatedInteractionEnv.reset must be a pair (x, y) of "
-            f"finite floats [m]. Got {value!r} instead."
-        ) from None
-    try:
-        return _check_option_float(x, name), _check_option_float(y, name)
-    except (TypeError, ValueError) as exc:
-        raise type(exc)(
-            f"The '{name}' option of MediatedInteractionEnv.reset must be a pair (x, y) of "
-            f"finite floats [m]. Got {value!r} instead."
-        ) from None
-
-
-def _point_segment_distance(p, a, b):
-    abx, aby = b[0] - a[0], b[1] - a[1]
-    apx, apy = p[0] - a[0], p[1] - a[1]
-    length2 = abx * abx + aby * aby
-    t = 0.0 if length2 == 0.0 else max(0.0, min(1.0, (apx * abx + apy * aby) / length2))
-    return math.hypot(apx - t * abx, apy - t * aby)
