@@ -30,7 +30,9 @@ interruption resumes, and each invocation appends its wall time and what it foun
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import json
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,8 +40,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run from a source checkout without installing
+if (ROOT / "infocontrol").is_dir() and str(ROOT) not in sys.path:  # a checkout, not installed
     sys.path.insert(0, str(ROOT))
+HERE = Path(__file__).resolve().parent  # draw_domain.py, which draws Figs. 1-2, lives beside us
 
 import infocontrol as ic  # noqa: E402
 from domains.mediated import FRAMES, SCENARIOS, WORLDS, table1  # noqa: E402
@@ -181,6 +184,7 @@ CHOICES = {
     "representations": REPRESENTATION_IDS,
     "mi_scenario": SCENARIOS,
     "tessellation": ("per_run", "shared"),
+    "traces": ("capped", "replacing", "accumulating"),  # QLambda's
     "only": ("", "mi", "learn"),
 }
 
@@ -211,10 +215,11 @@ def make_config(scale: str = "quick", **overrides) -> Config:
         check_float(getattr(cfg, name), name, low=0, high=1, owner=owner)
     for name in ("a0", "boyan_n0"):
         check_float(getattr(cfg, name), name, low=0, low_open=True, owner=owner)
-    if len(cfg.rbf_resolution) != 2 or not 0 < cfg.rbf_resolution[0] <= cfg.rbf_resolution[1]:
+    res = cfg.rbf_resolution
+    if len(res) != 2 or not all(map(math.isfinite, res)) or not 0 < res[0] <= res[1]:
         raise ValueError(
-            "The 'rbf_resolution' option takes two numbers 0 < r_min <= r_max. "
-            f"Got {cfg.rbf_resolution!r} instead."
+            "The 'rbf_resolution' option takes two finite numbers 0 < r_min <= r_max. "
+            f"Got {res!r} instead."
         )
     for name, allowed in CHOICES.items():
         value = getattr(cfg, name)
@@ -230,12 +235,45 @@ def make_config(scale: str = "quick", **overrides) -> Config:
             )
     if cfg.step_size not in ("boyan", "dabney"):
         try:
-            float(cfg.step_size)
+            size = float(cfg.step_size)
         except ValueError:
+            size = math.nan
+        if not (math.isfinite(size) and size > 0):  # QLambda takes a constant in (0, inf)
             raise ValueError(
-                "The 'step_size' option must be 'boyan', 'dabney' or a number. "
-                f"Got {cfg.step_size!r} instead."
-            ) from None
+                "The 'step_size' option must be 'boyan', 'dabney' or a number in the range "
+                f"(0, inf). Got {cfg.step_size!r} instead."
+            )
+    # The relations between options, which no single value shows (each fails inside a unit).
+    # k-means puts each cell on a distinct point: one walk's, or the pooled walks of all frames.
+    points = cfg.mi_transitions * (len(cfg.frames) if cfg.tessellation == "shared" else 1)
+    if cfg.mi_cells > points:
+        raise ValueError(
+            f"The 'mi_cells' option must be at most the {points} points the cells are fitted "
+            f"to ('mi_transitions' {cfg.mi_transitions}"
+            + (f" x {len(cfg.frames)} frames" if cfg.tessellation == "shared" else "")
+            + f"). Got {cfg.mi_cells} instead."
+        )
+    if cfg.n_checkpoints > cfg.learn_steps:  # a checkpoint every learn_steps / n_checkpoints
+        raise ValueError(
+            f"The 'n_checkpoints' option must be at most 'learn_steps' ({cfg.learn_steps}). "
+            f"Got {cfg.n_checkpoints} instead."
+        )
+    if cfg.dask and cfg.dask_local:
+        raise ValueError(
+            "The 'dask' and 'dask_local' options are alternatives (a running scheduler, or a "
+            f"cluster started here). Got dask={cfg.dask!r} and dask_local={cfg.dask_local}."
+        )
+    if cfg.jobs and (cfg.dask or cfg.dask_local):
+        raise ValueError(
+            "The 'jobs' option sizes the local process pool, which 'dask'/'dask_local' replace "
+            f"(the cluster's workers run the units). Got jobs={cfg.jobs} with "
+            f"{study.executor_name(dask=cfg.dask, dask_local=cfg.dask_local)}."
+        )
+    if not cfg.estimates or len(set(cfg.estimates)) != len(cfg.estimates):
+        raise ValueError(  # each estimate is a coordinate of the MI dataset: once each
+            f"The 'estimates' option takes one or more distinct values. Got {cfg.estimates!r} "
+            "instead."
+        )
     for name in cfg.estimates:
         est, corr = parse_estimate(name)
         if name != "knn" and (
@@ -245,6 +283,11 @@ def make_config(scale: str = "quick", **overrides) -> Config:
                 f"The 'estimates' option takes 'estimator[+correction]' with an estimator in "
                 f"{ic.ENTROPY_ESTIMATORS} and a correction in {ic.MI_CORRECTIONS}. "
                 f"Got {name!r} instead."
+            )
+        if corr == "panzeri_treves" and est != "plugin":  # as ic.control_information requires
+            raise ValueError(
+                "The 'estimates' option takes the 'panzeri_treves' correction with the "
+                f"'plugin' estimator only (it corrects the plug-in bias). Got {name!r} instead."
             )
     return cfg
 
@@ -337,6 +380,7 @@ def run(cfg: Config, *, command: str = "") -> dict:
     ``computed``, their ``env_steps`` and ``compute_seconds``, and its ``wall_time``. With
     ``cfg.only`` and units still missing, ``partial`` is true and no table is written.
     """
+    _require_draw_domain()  # before any unit: the figures are the last thing written
     how = dict(jobs=cfg.jobs, dask=cfg.dask, dask_local=cfg.dask_local)
 
     def executor(stack):  # opened inside run_study: a cluster's start is timed and logged
@@ -378,12 +422,23 @@ def run(cfg: Config, *, command: str = "") -> dict:
     (out / "table1.md").write_text(table)
     table1.write_figures(out, learn, summary)
     # The world (Fig. 1) and the six frames (Fig. 2), drawn by the domain's own script.
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     import draw_domain
 
     draw_domain.figure_world(out / "world.png")
     draw_domain.figure_frames(out / "frames.png")
     return dict(partial=False, mi=mi, learning=learn, summary=summary, table=table, **done)
+
+
+def _require_draw_domain() -> None:
+    """Stop at once (SystemExit with what is missing) unless draw_domain.py can be imported."""
+    if str(HERE) not in sys.path:
+        sys.path.insert(0, str(HERE))
+    if importlib.util.find_spec("draw_domain") is None:
+        raise SystemExit(
+            f"{Path(__file__).name} needs draw_domain.py beside it (examples/draw_domain.py of "
+            f"the source checkout: it draws the figures world.png and frames.png); it is not in "
+            f"{HERE}. Copy it there, or run the script from the checkout's examples/."
+        )
 
 
 # --------------------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ command runs again (resume after an interruption). Runs on the study engine
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import json
 import math
@@ -39,13 +40,15 @@ import numpy as np
 import xarray as xr
 
 ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:  # run from a source checkout without installing
+if (ROOT / "infocontrol").is_dir() and str(ROOT) not in sys.path:  # a checkout, not installed
     sys.path.insert(0, str(ROOT))
 
 import infocontrol as ic  # noqa: E402
 from infocontrol import study  # noqa: E402
+from infocontrol._validation import check_int  # noqa: E402
 from infocontrol.learning import RBF, FixedSparse, QLambda, TileCoding, run_learning  # noqa: E402
 
+# The pre-registered protocol is part of the source checkout, not of the installed package.
 PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
 # Bump when a change to the code changes results, so stored units of older code are not reused.
 RESULTS_VERSION = 1
@@ -96,6 +99,32 @@ class Settings:
     """Start a local Dask cluster with this many single-threaded workers."""
     progress: bool = True
     """Progress bar over the units."""
+    protocol: str = ""
+    """The study's protocol file (default: paper/study/protocol.json of the source checkout,
+    which the installed package does not include)."""
+
+
+def check_settings(settings: Settings) -> Settings:
+    """``settings`` if they make sense together; ValueError naming the option otherwise."""
+    for name in ("jobs", "dask_local"):  # 0: all cores / no local cluster
+        check_int(getattr(settings, name), name, low=0, owner="validation_study")
+    if len(set(settings.domains)) != len(settings.domains):
+        raise ValueError(
+            f"The 'domains' option takes distinct values. Got {settings.domains!r} instead."
+        )
+    if settings.dask and settings.dask_local:
+        raise ValueError(
+            "The 'dask' and 'dask_local' options are alternatives (a running scheduler, or a "
+            f"cluster started here). Got dask={settings.dask!r} and "
+            f"dask_local={settings.dask_local}."
+        )
+    if settings.jobs and (settings.dask or settings.dask_local):
+        where = study.executor_name(dask=settings.dask, dask_local=settings.dask_local)
+        raise ValueError(
+            "The 'jobs' option sizes the local process pool, which 'dask'/'dask_local' replace "
+            f"(the cluster's workers run the units). Got jobs={settings.jobs} with {where}."
+        )
+    return settings
 
 
 # --------------------------------------------------------------------------------------------
@@ -318,7 +347,10 @@ def learning_metric(learn: xr.Dataset) -> xr.DataArray:
 # --------------------------------------------------------------------------------------------
 def run(scale_name: str, settings: Settings, *, protocol_path=PROTOCOL) -> dict:
     """Run (or resume) the study at ``scale_name``; write the assembled netCDF files."""
-    protocol = load_protocol(protocol_path)
+    if scale_name not in SCALES:
+        raise ValueError(f"The 'scale' must be one of {tuple(SCALES)}. Got {scale_name!r} instead.")
+    check_settings(settings)
+    protocol = load_protocol(settings.protocol or protocol_path)
     out = Path(settings.out or f"results/study-{scale_name}")
     units = build_units(protocol, SCALES[scale_name], settings.domains)
     where = dict(jobs=settings.jobs or None, dask=settings.dask, dask_local=settings.dask_local)
@@ -341,19 +373,42 @@ def run(scale_name: str, settings: Settings, *, protocol_path=PROTOCOL) -> dict:
     return {**summary, "predictors": predictors, "learning": learning}
 
 
+def _protocol_or_reason(path: Path) -> tuple[dict | None, str]:
+    try:
+        return load_protocol(path), ""
+    except FileNotFoundError:
+        return None, (
+            f"{path} not found: the study's protocol is in the source checkout "
+            "(paper/study/protocol.json), not in the installed package; run this script from a "
+            "checkout or pass --protocol PATH"
+        )
+    except (OSError, ValueError) as exc:  # unreadable, or not JSON
+        return None, f"{path} cannot be read as the study's protocol ({exc})"
+
+
 def parse_args(argv=None) -> tuple[str, Settings]:
+    """Command line -> (scale, Settings); every bad value a usage error (exit 2) before work."""
+    # The protocol names the domains (the choices of --domains): find it first.
+    first = argparse.ArgumentParser(add_help=False)
+    first.add_argument("--protocol", default="")
+    path = Path(first.parse_known_args(argv)[0].protocol or PROTOCOL)
+    protocol, reason = _protocol_or_reason(path)
+    domains = tuple(protocol["domains"]) if protocol else None
     parser = study.config_parser(
         Settings, scales=tuple(SCALES), default_scale="quick", prog=Path(__file__).name,
         description=__doc__.split("\n\n")[0],
-        choices={"only": ("", "mi", "learn"), "domains": tuple(load_protocol()["domains"])},
+        choices={"only": ("", "mi", "learn"), "domains": domains},
         types={"out": study.writable_directory},  # a bad --out is a usage error, before any work
     )  # fmt: skip
-    args = vars(parser.parse_args(argv))
+    args = vars(parser.parse_args(argv))  # --help works without the protocol
+    if protocol is None:
+        parser.error(f"argument --protocol: {reason}")
     scale = args.pop("scale")
-    if args.get("jobs") is not None and args["jobs"] < 0:
-        parser.error(f"argument --jobs: must be >= 0; got {args['jobs']}")
     fields = {k: tuple(v) if isinstance(v, list) else v for k, v in args.items() if v is not None}
-    return scale, Settings(**fields)
+    try:
+        return scale, check_settings(Settings(**fields))
+    except (TypeError, ValueError) as exc:
+        parser.error(str(exc))
 
 
 def main(argv=None) -> int:
