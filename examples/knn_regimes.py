@@ -183,9 +183,21 @@ def policy_truth(system, policy, n, gen):
     return float(np.mean(ent(prior) - ent(post)))
 
 
+def ross_reference():
+    """Ross's kNN estimator from the checkout's tests/naive.py (the forms part compares with
+    it), or None outside a source checkout: the installed package does not include the tests."""
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "tests" / "naive.py").is_file():
+        return None
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    from tests.naive import ross_mutual_information
+
+    return ross_mutual_information
+
+
 def part_forms(n, n_seeds, n_mc):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.naive import ross_mutual_information as ross
+    ross = ross_reference()
 
     def standardized(v):
         return v / v.std(axis=0)
@@ -234,6 +246,12 @@ def main():
     parser.add_argument("--seeds", type=int, default=20, help="seeds of the ranking part")
     parser.add_argument("--quick", action="store_true", help="tiny sizes, for the tests")
     args = parser.parse_args()
+    if args.part in ("forms", "all") and ross_reference() is None:  # before any part runs
+        parser.error(
+            f"--part {args.part} needs tests/naive.py of the source checkout (Ross's estimator, "
+            "the reference of the forms part), which the installed package does not include: "
+            "run from a checkout, or choose --part errors or --part ranking"
+        )
     t0 = time.perf_counter()
     if args.quick:
         sizes, n_mc, ks, n_rank, n_seeds = [2000], 20_000, [3], 2000, 2

@@ -32,8 +32,12 @@ from infocontrol.learning import QLambda, TileCoding, run_learning
 # S&B's tile-coding box for Mountain Car: position in [-1.2, 0.5], velocity in [-0.07, 0.07].
 LOW, HIGH = [-1.2, -0.07], [0.5, 0.07]
 SB_RANGE = (180.0, 230.0)  # S&B Fig. 12.10, steps per episode over the first 50 episodes
-# A smoke test's near-empty figure must not replace the README's (results/ is not committed).
-QUICK_OUT = Path(__file__).resolve().parents[1] / "results" / "mountain_car_quick.png"
+# A smoke test's near-empty figure must not replace the README's (results/ is not committed):
+# the checkout's results/, or the current directory's when the script runs outside a checkout.
+ROOT = Path(__file__).resolve().parents[1]
+QUICK_OUT = (
+    (ROOT if (ROOT / "infocontrol").is_dir() else Path.cwd()) / "results" / "mountain_car_quick.png"
+)
 
 
 @dataclass

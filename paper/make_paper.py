@@ -9,6 +9,12 @@ netCDF files, recomputes the summary (R_global, M, ranks, rank correlations), wr
 ``paper/README.md`` (between ``<!-- generated:results -->`` and ``<!-- /generated:results -->``)
 with the new tables. Nothing in that block is typed by hand. A grid that is still running (only
 ``units/`` exists) is summarised over its complete runs, and the table says so.
+
+The block holds one section per results directory (``### Scale `<name>```); with ``--results``
+only the sections of the directories given are rewritten, the others are kept. A directory is
+placed by its name: it must be ``paper/results/<scale>`` or ``paper/results/<scale>-<world>``
+(a preset of ``examples/reproduce_table1.py`` and a world of ``domains.mediated.WORLDS``);
+anything else is refused before anything is written.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 import reproduce_table1 as rt  # noqa: E402
 
-from domains.mediated import table1  # noqa: E402
+from domains.mediated import WORLDS, table1  # noqa: E402
 from infocontrol import study  # noqa: E402
 
 
@@ -216,30 +222,79 @@ def replace_block(text: str, name: str, body: str) -> str:
     return pattern.sub(lambda m: m.group(1) + body + m.group(2), text)
 
 
+def block_body(text: str, name: str) -> str:
+    """The text between ``<!-- generated:name -->`` and its end marker ("" if absent)."""
+    pattern = re.compile(rf"<!-- generated:{name} -->\n(.*?)<!-- /generated:{name} -->", re.S)
+    found = pattern.search(text)
+    return found.group(1) if found else ""
+
+
+SECTION = re.compile(r"^### Scale `([^`]+)`\n", re.M)
+
+
+def merge_sections(body: str, new: dict) -> str:
+    """The results block ``body`` with the sections named in ``new`` replaced (a value of ""
+    removes one), the others kept, all in the order of their names (as a full rewrite has it).
+    """
+    starts = [m.start() for m in SECTION.finditer(body)]
+    head = body[: starts[0]] if starts else body
+    sections = {
+        SECTION.match(body, a).group(1): body[a:b].rstrip("\n") + "\n"
+        for a, b in zip(starts, [*starts[1:], len(body)], strict=True)
+    }
+    sections.update(new)
+    return head + "\n".join(sections[k] for k in sorted(sections) if sections[k])
+
+
+def placement_error(results: Path) -> str:
+    """Why ``results`` has no place in paper/README.md's results block ("" if it has one)."""
+    scale, _, world = results.name.partition("-")
+    if results.parent != (PAPER / "results").resolve():
+        return f"must be a directory of {PAPER / 'results'} (the block links its figures)"
+    if scale not in rt.PRESETS or (world and world not in WORLDS):
+        return (
+            f"must be named <scale> or <scale>-<world>, with a scale in {tuple(rt.PRESETS)} and "
+            f"a world in {tuple(WORLDS)} (the name says which grid it holds)"
+        )
+    if not ((results / "units").is_dir() or (results / "mutual_information.nc").is_file()):
+        return "holds no results (neither units/ nor mutual_information.nc)"
+    return ""
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--results", type=Path, nargs="*", default=None,
-                        help="results directories (default: every paper/results/*/)")  # fmt: skip
+    parser.add_argument(
+        "--results", type=Path, nargs="*", default=None,
+        help="directories paper/results/<scale>[-<world>] whose sections to rewrite "
+             "(default: every one, the whole block)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
-    dirs = args.results or sorted(
-        p
-        for p in (PAPER / "results").iterdir()
-        if (p / "units").is_dir() or (p / "mutual_information.nc").is_file()  # Table 1 runs only
-    )
+    if args.results:  # every directory checked before anything is written
+        dirs = [p.resolve() for p in args.results]
+        for results in dirs:
+            reason = placement_error(results)
+            if reason:
+                parser.error(f"argument --results: {results} {reason}")
+    else:  # the Table 1 runs among paper/results/* (not the study's or the calibration's)
+        dirs = sorted(p for p in (PAPER / "results").resolve().iterdir()
+                      if not placement_error(p))  # fmt: skip
     readme = PAPER / "README.md"
-    blocks = []
+    blocks = {}
     for results in dirs:
-        results = results.resolve()
-        block = regenerate(results)
-        if block:
-            blocks.append(block)
-            print(f"{results.relative_to(ROOT)}: table1.md and figures regenerated")
-        else:
-            print(f"{results.relative_to(ROOT)}: no complete run yet, skipped")
+        blocks[results.name] = regenerate(results)
+        done = "table1.md and figures regenerated" if blocks[results.name] else (
+            "no complete run yet, skipped"
+        )
+        print(f"{results.relative_to(ROOT)}: {done}")
     text = readme.read_text()
-    text = replace_block(text, "results", "\n".join(blocks))
+    if args.results:  # only the sections of the directories given
+        body = merge_sections(block_body(text, "results"), blocks)
+    else:
+        body = "\n".join(b for b in blocks.values() if b)
+    text = replace_block(text, "results", body)
     worlds = worlds_block()
-    if worlds:
+    # The worlds block compares the two paper-scale grids: rewritten when one of them was given.
+    if worlds and (not args.results or {"paper", "paper-v2"} & set(blocks)):
         text = replace_block(text, "worlds", worlds)
     readme.write_text(text)
     return 0

@@ -46,6 +46,21 @@ def differing(new, old) -> list[str]:
     return [v for v in names if v not in new or not new[v].equals(old[v])]
 
 
+def int_at_least(low: int):
+    """An argparse type: an int >= ``low`` (a usage error otherwise)."""
+
+    def convert(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an int >= {low}; got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be an int >= {low}; got {value}")
+        return value
+
+    return convert
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scale", default="paper", help="paper/results/<scale> to check (paper)")
@@ -57,8 +72,10 @@ def main(argv=None) -> int:
     parser.add_argument("--knn", action="store_true",
                         help="the grid's MI units with the kNN estimate added (issue 13)")
     parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
-    parser.add_argument("--first", type=int, default=0, help="index of the first unit")
-    parser.add_argument("--count", type=int, default=None, help="units to check (all)")
+    parser.add_argument("--first", type=int_at_least(0), default=0,
+                        help="index of the first unit (0)")  # fmt: skip
+    parser.add_argument("--count", type=int_at_least(1), default=None,
+                        help="units to check from --first (all the rest)")  # fmt: skip
     parser.add_argument("--against", type=Path, default=None,
                         help="compare with another run's --out DIR instead")  # fmt: skip
     args = parser.parse_args(argv)
@@ -95,8 +112,14 @@ def main(argv=None) -> int:
         compute = run_unit
     if args.kind != "all":
         units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]
-    stop = None if args.count is None else args.first + args.count
-    units = units[args.first : stop]
+    if args.first >= len(units):  # else "0 of 0 units identical" would pass
+        parser.error(f"argument --first: must be below the {len(units)} selected units; "
+                     f"got {args.first}")  # fmt: skip
+    left = len(units) - args.first
+    if args.count is not None and args.count > left:
+        parser.error(f"argument --count: {left} units from --first {args.first} on; "
+                     f"got {args.count}")  # fmt: skip
+    units = units[args.first : None if args.count is None else args.first + args.count]
     bad = 0
     for unit in units:
         name = " ".join(
