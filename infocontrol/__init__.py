@@ -6,6 +6,11 @@ M_s = H_s(S') - H_s(S'|A), averaged over states (Fleer & Ritter, ICANN 2017, eqs
 The public names are re-exported here; the modules that define them are private in spirit
 (import from ``infocontrol``, not from ``infocontrol.estimators``). ``import infocontrol``
 imports neither pymunk nor matplotlib nor dask.
+
+Four public submodules are attributes of the package, imported on first use:
+``infocontrol.study`` (grids of seeded units, run anywhere, stored and verified),
+``infocontrol.learning`` (the linear Q(lambda) learner), ``infocontrol.testing`` (environments
+with known answers) and ``infocontrol.plotting`` (matplotlib figures).
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -76,3 +81,57 @@ from infocontrol.action_sets import DiscreteActionSet  # noqa: E402
 __all__ += ["DiscreteActionSet"]
 
 # --- learning lives in the subpackage infocontrol.learning ------------------------------------
+
+# --- submodules as attributes, imported on first use (PEP 562) -------------------------------
+# `infocontrol.study` works after `import infocontrol` without importing the study engine, the
+# learner or the test environments until they are touched: `import infocontrol` stays as fast as
+# before, and `infocontrol.plotting` still imports matplotlib only inside its functions.
+_SUBMODULES = ("learning", "plotting", "study", "testing")
+
+
+def __getattr__(name: str):
+    """Import the submodule ``infocontrol.<name>`` on first access.
+
+    Parameters
+    ----------
+    name : str
+        One of ``"learning"``, ``"plotting"``, ``"study"`` or ``"testing"``.
+
+    Returns
+    -------
+    module
+        The submodule, now also an attribute of ``infocontrol`` (later lookups skip this).
+
+    Raises
+    ------
+    AttributeError
+        If ``name`` is neither a public name nor one of these submodules.
+
+    Examples
+    --------
+    >>> import infocontrol
+    >>> infocontrol.study.__name__
+    'infocontrol.study'
+    """
+    if name in _SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The module's names and its lazily imported submodules, for ``dir`` and tab completion.
+
+    Returns
+    -------
+    list of str
+        Sorted names.
+
+    Examples
+    --------
+    >>> import infocontrol
+    >>> "study" in dir(infocontrol)
+    True
+    """
+    return sorted(set(globals()) | set(_SUBMODULES))

@@ -2,22 +2,83 @@
 
 import subprocess
 import sys
+import tomllib
+from importlib.metadata import version
+from pathlib import Path
 
 import numpy as np
 import pytest
+from packaging.version import Version
 
 import infocontrol
 from infocontrol import _random, _validation
 
+SUBMODULES = ("study", "learning", "testing", "plotting")
+
+
+def _run(code: str) -> str:
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
 
 def test_import_does_not_pull_heavy_optional_modules():
+    # Touching every lazy submodule, plotting included, still loads none of them.
     code = (
         "import sys, infocontrol, infocontrol.learning; "
-        "bad = [m for m in ('pymunk', 'matplotlib', 'dask', 'distributed') if m in sys.modules]; "
-        "print(','.join(bad))"
+        + "; ".join(f"infocontrol.{name}" for name in SUBMODULES)
+        + "; bad = [m for m in ('pymunk', 'matplotlib', 'dask', 'distributed') if m in sys.modules]"
+        "; print(','.join(bad))"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
+    assert _run(code) == ""
+
+
+def test_submodules_are_attributes_after_import_infocontrol():
+    # A fresh interpreter (no other test has imported them): for each submodule, whether
+    # `import infocontrol` imported it, whether the attribute is the module, whether dir lists it.
+    code = (
+        "import sys, infocontrol\n"
+        f"before = {{n: f'infocontrol.{{n}}' in sys.modules for n in {SUBMODULES!r}}}\n"
+        "for n in before:\n"
+        "    module = getattr(infocontrol, n)\n"
+        "    print(n, before[n], module is sys.modules[f'infocontrol.{n}'], n in dir(infocontrol))"
+    )
+    # Lazy: not imported by `import infocontrol`, imported and cached on first access, listed.
+    assert _run(code).splitlines() == [f"{name} False True True" for name in SUBMODULES]
+
+
+def test_help_of_a_submodule_works_without_importing_it_first():
+    code = (
+        "import io, contextlib, infocontrol; buf = io.StringIO()\n"
+        "with contextlib.redirect_stdout(buf): help(infocontrol.study)\n"
+        "import sys; sys.stdout.write(buf.getvalue())"
+    )
+    text = _run(code)
+    assert "infocontrol.study" in text
+    assert "run_study(" in text
+
+
+def test_unknown_attribute_raises_attribute_error():
+    with pytest.raises(AttributeError, match="module 'infocontrol' has no attribute 'nope'"):
+        infocontrol.nope  # noqa: B018
+    assert not hasattr(infocontrol, "estimator")
+
+
+def test_version_is_a_release_read_from_pyproject():
+    pyproject = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    declared = Version(pyproject["project"]["version"])
+    # A version one can release: no .dev, no pre-release, no local part.
+    assert not (declared.is_devrelease or declared.is_prerelease or declared.local), declared
+    # Written once, in pyproject; __version__ reads the installed metadata (reinstall after a bump).
+    assert Version(infocontrol.__version__) == Version(version("infocontrol")) == declared
+
+
+def test_license_is_an_spdx_expression_with_its_file():
+    root = Path(__file__).resolve().parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    # A TOML table here makes setuptools print its deprecation banner on every install.
+    assert project["license"] == "BSD-3-Clause"
+    assert project["license-files"] == ["LICENSE"]
+    assert (root / "LICENSE").read_text().startswith("BSD 3-Clause License")
 
 
 def test_all_names_exist():
