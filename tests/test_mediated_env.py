@@ -445,3 +445,63 @@ def test_vector_env():
     obs, reward, terminated, truncated, _ = envs.step(np.array([1, 5]))
     assert obs.shape == (2, 11) and reward.shape == (2,)
     envs.close()
+
+
+OVERLAP = {"disc_position": (-0.3, 0.12), "hook_position": (-0.3, 0.2), "hook_angle": 0.0}
+
+
+@pytest.mark.parametrize(
+    "options, error, name",
+    [
+        ({"scenario": "bogus"}, ValueError, "'scenario'"),
+        ({"scenario": ["single"]}, ValueError, "'scenario'"),
+        ({"bogus": 1}, ValueError, "bogus"),
+        ({"disc_position": (1.0, 0.0)}, ValueError, "together"),
+        ({**GOOD, "hook_angle": np.nan}, ValueError, "'hook_angle'"),
+        ({**GOOD, "disc_position": "near"}, TypeError, "'disc_position'"),
+        ("single", TypeError, "'options'"),
+        (OVERLAP, ValueError, "into the hook"),
+    ],
+)
+def test_a_refused_reset_needs_a_reset_and_leaves_the_generator_untouched(options, error, name):
+    actions = [1, 5, 0, 9, 13]
+    refused, untouched = MediatedInteractionEnv(), MediatedInteractionEnv()
+    for env in (refused, untouched):
+        env.reset(seed=1)
+        for a in actions:
+            env.step(a)
+    with pytest.raises(error, match=name):
+        refused.reset(seed=99, options=options)  # not reseeded: the seed is refused with it
+    with pytest.raises(RuntimeError, match="before reset"):
+        refused.step(0)  # the old episode does not continue
+    with pytest.raises(RuntimeError, match="before reset"):
+        refused.noop_table()
+    assert refused.np_random.bit_generator.state == untouched.np_random.bit_generator.state
+    # The next reset continues as if the refused one had not been made.
+    assert refused.reset()[0].tobytes() == untouched.reset()[0].tobytes()
+    for a in actions:
+        assert refused.step(a)[0].tobytes() == untouched.step(a)[0].tobytes()
+
+
+def test_reset_options_must_be_a_dict_and_say_so():
+    env = MediatedInteractionEnv()
+    with pytest.raises(TypeError, match=r"'options' parameter .* must be a dict or None"):
+        env.reset(options="single")
+    with pytest.raises(TypeError, match="'options'"):
+        env.reset(options=[("scenario", "single")])
+    _, info = env.reset(options={"scenario": "single"})
+    assert info["scenario"] == "single"
+
+
+@pytest.mark.parametrize("bad", [True, False, np.True_])
+def test_a_bool_is_not_an_action(bad):
+    env = MediatedInteractionEnv(action_noise=0.0)
+    env.reset(seed=0)
+    before = env.physics.read()
+    with pytest.raises(ValueError, match="'action'.*Got (np.)?(True|False)"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="'action'"):
+        env.step_into(bad, np.empty(11))
+    with pytest.raises(ValueError, match="'action'"):
+        action_meaning(bad)
+    assert env.physics.read() == before and env._steps == 0  # nothing was executed

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Mapping
 
 import gymnasium
 import numpy as np
@@ -332,6 +333,39 @@ solver_iterations
         self.__dict__.update(state)
         self._obs_view = memoryview(self._obs)
 
+    def _check_options(self, options):
+        """The scenario and the placement (None: sampled) that ``reset``'s options ask for."""
+        if options is None:
+            options = {}
+        elif isinstance(options, Mapping):
+            options = dict(options)
+        else:
+            raise TypeError(
+                "The 'options' parameter of MediatedInteractionEnv.reset must be a dict or None "
+                "(keys 'scenario', or 'disc_position', 'hook_position' and 'hook_angle'; e.g. "
+                f"options={{'scenario': 'single'}}). Got {options!r} instead."
+            )
+        scenario = options.pop("scenario", self.scenario)
+        if not isinstance(scenario, str) or scenario not in SCENARIOS:
+            raise ValueError(
+                f"The 'scenario' option of MediatedInteractionEnv.reset must be one of "
+                f"{SCENARIOS}. Got {scenario!r} instead."
+            )
+        placement = [options.pop(k, None) for k in ("disc_position", "hook_position", "hook_angle")]
+        if options:
+            raise ValueError(
+                f"Unknown option(s) for MediatedInteractionEnv.reset: {sorted(options, key=repr)}. "
+                "Expected 'scenario', 'disc_position', 'hook_position', 'hook_angle'."
+            )
+        if all(p is None for p in placement):
+            return scenario, None
+        if any(p is None for p in placement):
+            raise ValueError(
+                "The options 'disc_position', 'hook_position' and 'hook_angle' of "
+                "MediatedInteractionEnv.reset must be given together."
+            )
+        return scenario, self._check_placement(*placement)
+
     # -- randomness -----------------------------------------------------------------------
     def _uniform(self) -> float:
         i = self._next_uniform
@@ -388,43 +422,37 @@ solver_iterations
         ``hook_angle`` [rad], all three together. A placement must keep both objects inside the
         walls and the disc clear of the hook (touching is allowed); otherwise a ValueError names
         the option, and the environment must be reset again before it steps.
+
+        Options are checked before anything changes: a refused reset leaves the environment
+        needing a reset (the episode it ran is over) and its generator as it was (a ``seed``
+        takes effect only with a reset that succeeds), so the next reset continues as if the
+        refused one had never been made.
         """
-        super().reset(seed=seed)
+        try:
+            scenario, placement = self._check_options(options)
+            if placement is not None:
+                # The physics draws nothing: placed before the seed, an overlap is refused
+                # with the generator untouched too.
+                self.physics.place(*placement)
+                if self.physics.overlap() > 0.0:
+                    disc, hook_xy, angle = placement
+                    raise ValueError(
+                        "The 'disc_position' option of MediatedInteractionEnv.reset puts the disc "
+                        f"into the hook (overlap {self.physics.overlap():.3g} m). Got "
+                        f"disc_position={disc}, hook_position={hook_xy}, hook_angle={angle}."
+                    )
+            super().reset(seed=seed)  # a bad seed is refused here, the generator unchanged
+        except Exception:
+            self._state = None
+            raise
         if seed is not None:
             self._uniforms, self._next_uniform = [], 0
-        options = {} if options is None else dict(options)
-        scenario = options.pop("scenario", self.scenario)
-        if scenario not in SCENARIOS:
-            raise ValueError(
-                f"The 'scenario' option of MediatedInteractionEnv.reset must be one of "
-                f"{SCENARIOS}. Got {scenario!r} instead."
-            )
-        placement = [options.pop(k, None) for k in ("disc_position", "hook_position", "hook_angle")]
-        if options:
-            raise ValueError(
-                f"Unknown option(s) for MediatedInteractionEnv.reset: {sorted(options)}. "
-                "Expected 'scenario', 'disc_position', 'hook_position', 'hook_angle'."
-            )
-        if scenario == "mixed":
+        if scenario == "mixed":  # drawn with a placement too: the same numbers as ever
             scenario = "single" if self._uniform() < 0.5 else "mediated"
-        if any(p is not None for p in placement):
-            if any(p is None for p in placement):
-                raise ValueError(
-                    "The options 'disc_position', 'hook_position' and 'hook_angle' of "
-                    "MediatedInteractionEnv.reset must be given together."
-                )
-            disc, hook_xy, angle = self._check_placement(*placement)
-            scenario = "custom"
+        if placement is None:
+            self.physics.place(*self._place(scenario))
         else:
-            disc, hook_xy, angle = self._place(scenario)
-        self.physics.place(disc, hook_xy, angle)
-        if scenario == "custom" and self.physics.overlap() > 0.0:
-            self._state = None
-            raise ValueError(
-                "The 'disc_position' option of MediatedInteractionEnv.reset puts the disc into "
-                f"the hook (overlap {self.physics.overlap():.3g} m). Got disc_position={disc}, "
-                f"hook_position={hook_xy}, hook_angle={angle}."
-            )
+            scenario = "custom"
         self._episode_scenario = scenario
         self._steps = 0
         self._executed, self._noise = -1, False
@@ -525,7 +553,9 @@ solver_iterations
         """One transition, shared by :meth:`step` and :meth:`step_into`: noise, pick, push,
         observation; a rest or an unreachable pick runs no physics and touches only the pick."""
         if self._state is None:
-            raise RuntimeError("MediatedInteractionEnv.step called before reset.")
+            raise RuntimeError(
+                "MediatedInteractionEnv.step called before reset (or after a refused reset)."
+            )
         a = action if type(action) is int else _as_action(action)
         if not 0 <= a < N_ACTIONS:
             raise ValueError(
@@ -697,6 +727,8 @@ def _check_turn_picks(value):
 
 
 def _as_action(action) -> int:
+    if isinstance(action, bool | np.bool_):  # True is not action 1
+        return -1
     try:
         return operator.index(action)
     except TypeError:

@@ -62,7 +62,7 @@ def action_meaning(action: int) -> tuple[str, str]:
     Raises
     ------
     ValueError
-        If ``action`` is outside [0, 16].
+        If ``action`` is not an int (a bool is not) in [0, 16].
 
     Examples
     --------
@@ -71,9 +71,16 @@ def action_meaning(action: int) -> tuple[str, str]:
     >>> action_meaning(1 + 4 * 2 + 3)
     ('corner', '-e2')
     """
-    a = operator.index(action)
+    try:
+        # True is not action 1, though operator.index takes it
+        a = -1 if isinstance(action, bool) else operator.index(action)
+    except TypeError:
+        a = -1
     if not 0 <= a < N_ACTIONS:
-        raise ValueError(f"The 'action' must be an int in the range [0, 16]. Got {action!r}.")
+        raise ValueError(
+            f"The 'action' parameter of action_meaning must be an int in the range [0, 16]. "
+            f"Got {action!r} instead."
+        )
     if a == 0:
         return "center", "rest"
     return PICKS[1 + (a - 1) // 4], _DIRECTIONS[(a - 1) % 4]
