@@ -181,8 +181,15 @@ class RunLog:
     The line is written on exit, however the block ends: finished, interrupted (SIGINT),
     terminated (SIGTERM, inside :func:`raise_on_sigterm`) or failed; only SIGKILL leaves none.
     It holds ``record`` (given fields, plus any set with :meth:`update` during the run), the
-    ``status``, ``wall_seconds`` and ``finished_utc``. Fields whose value is callable are
-    called at exit (e.g. a count of the units stored by then).
+    ``status``, ``wall_seconds`` and ``finished_utc``, and for a failure its ``error`` (type and
+    message). Fields whose value is callable are called at exit (e.g. a count of the units
+    stored by then); one that raises is recorded as None.
+
+    Writing the line never replaces the block's own exception and never leaves half a line:
+    it is appended under an exclusive ``flock`` of the file (several runs may log to one file)
+    and synced, and if that fails (a full or read-only disk) the file is cut back to where it
+    was and the same line is printed to stderr, with the reason. ``written`` says which
+    happened: the path, or "stderr". Signals that arrive while the line is written wait for it.
 
     Examples
     --------
@@ -199,6 +206,7 @@ class RunLog:
     def __init__(self, path, **record):
         self.path = Path(path)
         self.record = dict(record)
+        self.written = ""
         self._t0 = None
 
     def update(self, **fields) -> None:
@@ -209,13 +217,61 @@ class RunLog:
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        record = {k: (v() if callable(v) else v) for k, v in self.record.items()}
-        record.update(
-            status=_status(exc),
-            wall_seconds=round(time.perf_counter() - self._t0, 3),
-            finished_utc=datetime.now(UTC).isoformat(timespec="seconds"),
-        )
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        with open(self.path, "a") as fh:
-            fh.write(json.dumps(record, sort_keys=True) + "\n")
+        with deferred_signals():  # a second signal must not cut the record short
+            record = {}
+            for key, value in self.record.items():
+                try:
+                    record[key] = value() if callable(value) else value
+                except Exception:  # e.g. the store's disk failing: the line is written still
+                    record[key] = None
+            record.update(
+                status=_status(exc),
+                wall_seconds=round(time.perf_counter() - self._t0, 3),
+                finished_utc=datetime.now(UTC).isoformat(timespec="seconds"),
+            )
+            if exc is not None and not isinstance(exc, KeyboardInterrupt):
+                record["error"] = f"{type(exc).__name__}: {exc}"[:2000]
+            line = json.dumps(record, sort_keys=True, default=str) + "\n"
+            failure = _append_line(self.path, line.encode())
+            if failure is None:
+                self.written = str(self.path)
+            else:
+                self.written = "stderr"
+                why = f"{type(failure).__name__}: {failure.strerror or failure}"
+                try:
+                    print(f"infocontrol: this run's record could not be appended to "
+                          f"{self.path} ({why}); the record:\n{line}", end="",
+                          file=sys.stderr, flush=True)  # fmt: skip
+                except (OSError, ValueError):
+                    pass
         return False
+
+
+def _append_line(path: Path, data: bytes) -> OSError | None:
+    """Append ``data`` to ``path`` whole, or not at all; the error if it could not be."""
+    from infocontrol.results import _flock_fd  # the store's lock helper (imports xarray)
+
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    except OSError as exc:
+        return exc
+    try:
+        with _flock_fd(fd):  # runs appending at once append one after the other
+            start = os.fstat(fd).st_size
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(fd, view) :]
+                os.fsync(fd)
+            except OSError as exc:
+                try:  # no half line: the log stays one JSON object per line
+                    os.ftruncate(fd, start)
+                except OSError:
+                    pass
+                return exc
+    except OSError as exc:
+        return exc
+    finally:
+        os.close(fd)
+    return None

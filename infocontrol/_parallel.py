@@ -217,6 +217,7 @@ def run_units(
     progress: bool = True,
     desc: str = "units",
     report: RunReport | None = None,
+    warm_up: Callable | None = None,
 ) -> list:
     """``[fn(config) for config in configs]`` through :func:`map_units`, resumable with a store.
 
@@ -230,14 +231,20 @@ def run_units(
     :class:`~infocontrol.results.UnitStore`); one that does not (damaged, legacy, another
     configuration) is moved to the store's ``quarantine/`` and recomputed, and one
     :class:`StoreWarning` names how many and why. The store is checked for writability before
-    any unit runs. If a save fails mid-run, the run stops with
-    :class:`~infocontrol.results.StoreWriteError`; the unit just computed is kept in a fresh
-    temporary directory whose path the message gives, and every unit saved before stays.
+    any unit runs. If a save fails mid-run, however it fails (an ``OSError``, or netCDF's
+    ``RuntimeError: NetCDF: HDF error`` from a full disk or a file-size limit), the run stops
+    with :class:`~infocontrol.results.StoreWriteError` naming the real cause; the unit just
+    computed is kept in a fresh temporary directory whose path the message gives, and every
+    unit saved before stays. Several processes may run into one store at once.
     SIGTERM during the call raises :class:`~infocontrol._longrun.Terminated` (and Ctrl-C
     KeyboardInterrupt): the own pool's workers are stopped. ``report`` (a :class:`RunReport`)
-    is filled in as the run goes.
+    is filled in as the run goes. ``warm_up()``, if given, is called in this process once the
+    units to compute are known (never when all are stored) and before the progress bar starts,
+    e.g. a tiny call of the units' numba kernels: their compilation then does not enter the
+    bar's rate and remaining-time estimate (``cache=True`` kernels are loaded from the disk
+    cache by the workers it filled, not compiled again).
     """
-    from infocontrol.results import StoreWriteError, UnitStore
+    from infocontrol.results import UnitStore
 
     report = RunReport() if report is None else report
     if store is not None and not isinstance(store, UnitStore):
@@ -269,6 +276,10 @@ def run_units(
         )
     pending = [configs[i] for i in todo]
     with raise_on_sigterm():
+        if pending and warm_up is not None:
+            if progress:  # a pause of a minute on a first run must not look like a hang
+                print("warming up (numba compiles the kernels on a first run) ...", file=sys.stderr)
+            warm_up()
         for j, ds in map_units(
             fn, pending, executor=executor, n_jobs=n_jobs, progress=progress, desc=desc
         ):
@@ -276,32 +287,39 @@ def run_units(
             if store is not None:
                 try:
                     store.save(configs[i], ds)
-                except OSError as exc:
-                    raise StoreWriteError(
-                        _unsaved_message(store, configs[i], ds, exc, report)
-                    ) from exc
+                except Exception as exc:  # every failure of a save is a failed save
+                    raise _unsaved_error(store, configs[i], ds, exc, report) from exc
             results[i] = ds
             report.computed += 1
             report.computed_indices.append(i)
     return results
 
 
-def _unsaved_message(store, config, ds, exc, report) -> str:
-    from infocontrol.results import keep_unsaved
+def _unsaved_error(store, config, ds, exc, report):
+    """The StoreWriteError of a failed save, naming its cause, after keeping the unit."""
+    from infocontrol.results import StoreWriteError, keep_unsaved
 
-    why = f"{type(exc).__name__}: {getattr(exc, 'strerror', None) or exc}"
+    if getattr(exc, "reason", ""):  # the store's StoreWriteError named the real cause
+        why = exc.reason
+    else:
+        why = f"{type(exc).__name__}: {getattr(exc, 'strerror', None) or exc}"
     try:
-        kept = keep_unsaved(config, ds)
-    except OSError as second:
-        return (
+        kept = keep_unsaved(config, ds, code=store.code)
+    except Exception as second:
+        message = (
             f"Saving a unit to the 'store' directory {store.directory} failed ({why}), and so "
             f"did keeping it in a temporary directory ({second}); run stopped. The "
             f"{report.computed} unit(s) saved before are in the store."
         )
-    report.unsaved = str(kept)
-    return (
-        f"Saving a unit to the 'store' directory {store.directory} failed ({why}); run stopped. "
-        f"The unit just computed is kept in {kept} (with its .sha256): copy both into the "
-        f"store once it is writable, and rerun. The {report.computed} unit(s) saved before "
-        f"are in the store."
-    )
+    else:
+        report.unsaved = str(kept)
+        message = (
+            f"Saving a unit to the 'store' directory {store.directory} failed ({why}); run "
+            f"stopped. The unit just computed is kept in {kept} (with its .sha256): copy both "
+            f"into the store once it is writable, and rerun. The {report.computed} unit(s) "
+            f"saved before are in the store."
+        )
+    error = StoreWriteError(message)
+    error.errno = getattr(exc, "errno", None)
+    error.strerror = getattr(exc, "strerror", None) or why
+    return error

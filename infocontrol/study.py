@@ -42,12 +42,14 @@ import numpy as np
 import xarray as xr
 from scipy import stats
 
+from infocontrol._digest import code_digest
 from infocontrol._validation import check_float, check_int
 from infocontrol.ranking import _in_chunks, _kendall_rows, _spearman_rows, permutation_rows
 
 __all__ = [
     "ConfigParser",
     "StudyRun",
+    "code_digest",
     "combine",
     "config_parser",
     "correlation_over_runs",
@@ -226,6 +228,8 @@ class StudyRun:
         (path, reason) of stored units that failed their check and were recomputed.
     wall_time : float
         Seconds of this call.
+    outputs : object
+        What ``finish`` returned (None without ``finish``, or if the study is incomplete).
     """
 
     results: list
@@ -236,6 +240,7 @@ class StudyRun:
     computed_indices: list = field(default_factory=list)
     quarantined: list = field(default_factory=list)
     wall_time: float = 0.0
+    outputs: object = None
 
 
 def _ship_by_value(fn) -> None:
@@ -267,6 +272,9 @@ def run_study(
     log: dict | None = None,
     desc: str = "units",
     note: str = "",
+    finish: Callable | None = None,
+    version: str | int | None = None,
+    warm_up: Callable | None = None,
 ) -> StudyRun:
     """Run (or resume) a study: ``fn(unit)`` for every unit not yet stored under ``out``.
 
@@ -300,6 +308,21 @@ def run_study(
         Label of the progress bar.
     note : str
         Appended to the header line printed with ``progress`` (e.g. the seed and scale).
+    finish : callable, optional
+        ``finish(run)`` (with the :class:`StudyRun`) writes the study's final outputs into
+        ``out`` once every unit is stored and verified. It runs inside this invocation's record
+        (a failure there is logged as failed, never as finished) and under
+        :func:`~infocontrol.results.output_lock` (one process at a time); write each file with
+        :func:`~infocontrol.results.atomic_write` so that it appears whole or not at all. Its
+        return value is the run's ``outputs``.
+    version : str or int, optional
+        Your label of the code, part of every unit's identity with the digest of ``fn`` (see
+        Notes): change it when something the digest cannot see changed.
+    warm_up : callable, optional
+        ``warm_up()`` is called in this process before the progress bar starts, once some unit
+        is to be computed (never when all are stored): e.g. a tiny call of the units' numba
+        kernels, so that their first compilation does not make the bar predict hours for a run
+        of minutes. Workers then load the kernels from numba's disk cache (``cache=True``).
 
     Returns
     -------
@@ -308,19 +331,42 @@ def run_study(
     Raises
     ------
     TypeError
-        ``fn`` or ``select`` is not callable, or a unit is not a dict.
+        ``fn`` or ``select`` is not callable, a unit is not a dict, or ``version`` is not
+        None, a str or an int.
     infocontrol.results.StoreWriteError
         ``out`` cannot be written (checked before any unit runs), or a save failed mid-run (the
         just-computed unit is kept in a temporary store named in the message).
     KeyboardInterrupt
-        Ctrl-C, or SIGTERM (as ``infocontrol._longrun.Terminated``); finished units are kept
-        and the invocation is recorded in ``runs.jsonl`` with its status.
+        Ctrl-C, or SIGTERM (as ``infocontrol._longrun.Terminated``, from the first stored unit
+        verified to the last output written); finished units are kept and the invocation is
+        recorded in ``runs.jsonl`` with its status.
 
     Notes
     -----
     A stored unit is used only if its bytes match its digest; one that does not is moved to
     ``out/units/quarantine/``, reported in one ``StoreWarning`` and recomputed. Running the
     same command again after an interruption computes only what is missing.
+
+    A unit's identity is its configuration (its key in the store) *and* the code that
+    computes it: :func:`code_digest` of ``fn`` and ``version``, recorded in every unit's digest
+    sidecar (and in ``runs.jsonl`` as ``unit_code``). A stored unit made by other code (another
+    digest, or none: a store written before digests of code) is not reused: it is reported
+    ("made by other code", "made by unknown code") in the ``StoreWarning``, moved to the
+    quarantine and recomputed. The digest sees ``fn``'s own code, recursively, and the
+    functions of ``fn``'s module that it calls; it cannot see a change inside a library
+    function that ``fn`` calls (``infocontrol.random_walk``, say), nor files the unit reads:
+    for that, bump ``version``, and recompute stored units with today's code and compare them
+    (``paper/verify_units.py`` does so for the committed studies). To keep stored units after a
+    change known to alter no result (a refactor, once a sample recomputes identically), stamp
+    them before the rerun: ``UnitStore(out / "units").stamp_code(code_digest(fn,
+    version=version))`` (``paper/stamp_units.py`` does so for the committed stores).
+
+    Several processes may run one study into one ``out`` at once: each leaves the others'
+    temporary files alone (only those of dead processes are removed), a unit saved by both is
+    stored once and verifies, and their ``finish`` calls take turns. If ``runs.jsonl`` cannot
+    be written (a full or read-only disk), the same line goes to stderr and the run's own
+    error (e.g. the :class:`~infocontrol.results.StoreWriteError` naming the full disk)
+    propagates unchanged.
 
     Examples
     --------
@@ -334,9 +380,15 @@ def run_study(
     >>> first.computed, again.computed, again.reused, again.complete
     (3, 0, 3, True)
     """
-    from infocontrol._longrun import RunLog
-    from infocontrol._parallel import RunReport, run_units
-    from infocontrol.results import StoreWriteError, UnitStore, unwritable_reason
+    from infocontrol import _parallel
+    from infocontrol._longrun import RunLog, raise_on_sigterm
+    from infocontrol.results import (
+        StoreWriteError,
+        UnitStore,
+        clean_temporary,
+        output_lock,
+        unwritable_reason,
+    )
 
     owner = "run_study"
     if not callable(fn):
@@ -352,38 +404,52 @@ def run_study(
         )
     if n_jobs is not None:
         n_jobs = check_int(n_jobs, "n_jobs", low=1, owner=owner)
+    if finish is not None and not callable(finish):
+        raise TypeError(f"The 'finish' parameter of {owner} must be callable or None.")
+    if version is not None and (isinstance(version, bool) or not isinstance(version, (str, int))):
+        raise TypeError(
+            f"The 'version' parameter of {owner} must be None, a str or an int. "
+            f"Got {version!r} of type {type(version).__name__} instead."
+        )
+    code = code_digest(fn, version=version)  # part of every unit's identity (see Notes)
     _ship_by_value(fn)
     out = Path(out)
     reason = unwritable_reason(out)  # before UnitStore makes any directory
     if reason:
         raise StoreWriteError(f"The 'out' directory of {owner} {out} {reason}.")
-    store = UnitStore(out / "units")
+    store = UnitStore(out / "units", code=code)
     store.check_writable("out")
-    store.clean_temporary()
     chosen = [i for i, u in enumerate(units) if select is None or select(u)]
 
     def n_verified():  # units that load and verify: a damaged file is not "stored"
         return sum(store.check(u) == "ok" for u in units)
 
-    n_before = n_verified()
-    if progress:
-        head = f"{len(units)} units ({n_before} already in {store.directory})"
-        print(head + (f", {note}" if note else ""), file=sys.stderr)
-    report = RunReport()
+    report = _parallel.RunReport()
     runlog = RunLog(
         out / "runs.jsonl",
         **(log or {}),
         units=len(units),
-        units_stored_before=n_before,
+        unit_code=code,
+        units_stored_before=None,  # set once counted: a signal may come while counting
         units_stored_after=n_verified,
         units_computed=lambda: report.computed,
         units_quarantined=lambda: len(report.quarantined),
     )
     t0 = time.perf_counter()
-    with runlog, ExitStack() as stack:
+    # Recorded from here to the last output: verifying a large store on resume takes a while,
+    # and SIGTERM then must end in a runs.jsonl line as it does while units run.
+    with raise_on_sigterm(), runlog, ExitStack() as stack:
+        # Only the temporary files of dead processes: another run may be saving into `out`.
+        clean_temporary(store.directory)
+        clean_temporary(out)
+        n_before = n_verified()
+        runlog.update(units_stored_before=n_before)
+        if progress:
+            head = f"{len(units)} units ({n_before} already in {store.directory})"
+            print(head + (f", {note}" if note else ""), file=sys.stderr)
         if callable(executor) and not isinstance(executor, Executor):
             executor = executor(stack)
-        done = run_units(
+        done = _parallel.run_units(
             fn,
             [units[i] for i in chosen],
             store=store,
@@ -392,25 +458,30 @@ def run_study(
             progress=progress,
             desc=desc,
             report=report,
+            warm_up=warm_up,
         )
-    wall = time.perf_counter() - t0
-    results: list = [None] * len(units)
-    for i, ds in zip(chosen, done, strict=True):
-        results[i] = ds
-    for i, u in enumerate(units):
-        if results[i] is None and store.check(u) == "ok":
-            results[i] = store.load(u)
-    missing = sum(r is None for r in results)
-    return StudyRun(
-        results=results,
-        complete=missing == 0,
-        missing=missing,
-        reused=report.reused,
-        computed=report.computed,
-        computed_indices=[chosen[j] for j in report.computed_indices],
-        quarantined=list(report.quarantined),
-        wall_time=wall,
-    )
+        stack.close()  # the executor (a Dask cluster) is not needed to assemble the results
+        results: list = [None] * len(units)
+        for i, ds in zip(chosen, done, strict=True):
+            results[i] = ds
+        for i, u in enumerate(units):
+            if results[i] is None and store.check(u) == "ok":
+                results[i] = store.load(u)
+        missing = sum(r is None for r in results)
+        run = StudyRun(
+            results=results,
+            complete=missing == 0,
+            missing=missing,
+            reused=report.reused,
+            computed=report.computed,
+            computed_indices=[chosen[j] for j in report.computed_indices],
+            quarantined=list(report.quarantined),
+        )
+        if finish is not None and run.complete:
+            with output_lock(out):  # two runs finishing on one `out` take turns
+                run.outputs = finish(run)
+        run.wall_time = time.perf_counter() - t0
+    return run
 
 
 def combine(datasets, *, order: dict | None = None, attrs: dict | None = None) -> xr.Dataset:
