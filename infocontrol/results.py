@@ -241,16 +241,15 @@ class UnitStore:
 
     def _read_verified_once(self, config) -> tuple[str, bytes | None]:
         path = self.path(config)
-        try:  # a FIFO opens at once without O_NONBLOCK's wait for a writer; nothing is read yet
+        try:  # a FIFO opens at once with O_NONBLOCK (no wait for a writer); nothing is read yet
             fh = _open_file(path)
         except FileNotFoundError:
             return "missing", None
+        except _NotRegular as exc:
+            return f"not a regular file ({exc})", None
         except OSError as exc:
             return f"cannot be read ({exc.strerror or exc})", None
         with fh:
-            kind = _not_regular(os.fstat(fh.fileno()).st_mode)
-            if kind:
-                return f"not a regular file ({kind})", None
             try:
                 record = json.loads(_read_small(_digest_path(path)))
                 digest, size, stored = record["sha256"], record["bytes"], record["config"]
@@ -553,11 +552,26 @@ def _digest_record(data: bytes, config_json: str, code: str | None = None, **mor
     return (json.dumps(record, sort_keys=True) + "\n").encode()
 
 
+class _NotRegular(ValueError):
+    """A path that is not a regular file; the message says what it is."""
+
+
 def _open_file(path: Path):
-    """``path`` opened for reading without blocking on a FIFO (O_NONBLOCK; a regular file's
-    reads are unaffected). Nothing is read: the caller checks the type and size first."""
+    """``path`` opened for reading if it is a regular file, else :class:`_NotRegular`.
+
+    Opened with O_NONBLOCK, so a FIFO does not wait for a writer (a regular file's reads are
+    unaffected), and typed by ``fstat`` of the open file (no race with a rename): nothing is
+    read from a FIFO, a device (``/dev/zero`` never ends) or a directory."""
     flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
-    return os.fdopen(os.open(path, flags), "rb")
+    fd = os.open(path, flags)
+    try:
+        kind = _not_regular(os.fstat(fd).st_mode)
+        if kind:
+            raise _NotRegular(kind)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def _not_regular(mode: int) -> str:
@@ -574,11 +588,9 @@ def _not_regular(mode: int) -> str:
 
 def _read_small(path: Path, limit: int = _MAX_SIDECAR) -> str:
     """The text of a small regular file (a digest sidecar); ValueError for anything else."""
-    with _open_file(path) as fh:
-        info = os.fstat(fh.fileno())
-        kind = _not_regular(info.st_mode)
-        if kind or info.st_size > limit:
-            raise ValueError(f"{path} is {kind or 'too large'} for a digest record")
+    with _open_file(path) as fh:  # _NotRegular is a ValueError
+        if os.fstat(fh.fileno()).st_size > limit:
+            raise ValueError(f"{path} is too large for a digest record")
         return fh.read(limit + 1).decode()
 
 
