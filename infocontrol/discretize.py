@@ -780,7 +780,7 @@ class GridDiscretizer(_CellLabels, BaseEstimator):
 
     Notes
     -----
-    The label is the row-major (C order) index of the bin tuple, int64 in [0, n_cells_). The
+    The label is the row-major (C order) index of the bin tuple, int64 in ``[0, n_cells_)``. The
     number of cells grows as n_bins ** n_features, most of them empty in more than a few
     dimensions; labels need not be contiguous. Cost O(n_samples x n_features).
 
