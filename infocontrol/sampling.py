@@ -165,8 +165,8 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     final state is kept (its ``next_observations`` row is the final observation). Cost: one
     ``env.step`` per transition plus O(n_features) copying; memory 2 x n_transitions x
     n_features float64. The environment is not closed. An unwrapped environment with a lean
-    ``step_into`` (:func:`lean_step_into`) is stepped through it; one that also offers the step
-    table (:func:`lean_noops`, ``infocontrol._lean``) has its runs of table steps made in a
+    ``step_into`` (``lean_step_into``) is stepped through it; one that also offers the step
+    table (``lean_noops``, ``infocontrol._lean``) has its runs of table steps made in a
     compiled loop (``infocontrol._kernels.lean.walk``): the same transitions, bit for bit.
 
     Examples
