@@ -27,7 +27,7 @@ from infocontrol._validation import (
     check_same_length,
 )
 from infocontrol.control import ControlInformation
-from infocontrol.discretize import _categorical_mask, _resolve_n_jobs, _RowChunks
+from infocontrol.discretize import _SAFE_EXPONENT, _categorical_mask, _resolve_n_jobs, _RowChunks
 from infocontrol.exceptions import UndersampledWarning
 
 __all__ = ["KNN_METRICS", "knn_control_information"]
@@ -58,11 +58,31 @@ def _codes(rows: np.ndarray) -> np.ndarray:
     return np.unique(code, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
 
+def _column_exponents(block: np.ndarray, common: bool = False) -> np.ndarray:
+    """Per column (or one for all, ``common``), 0 if its largest magnitude lies inside
+    [2**-400, 2**400] (or is 0), else k such that that magnitude * 2**-k lies in [0.5, 1)."""
+    top = np.abs(block).max(axis=0) if block.shape[0] else np.zeros(block.shape[1])
+    if common:
+        top = np.full(block.shape[1], top.max(initial=0.0))
+    inside = (top == 0.0) | ((top >= 2.0**-_SAFE_EXPONENT) & (top <= 2.0**_SAFE_EXPONENT))
+    return np.where(inside, 0, np.frexp(top)[1])
+
+
 def _scaled(block: np.ndarray, standardize: bool, gen: np.random.Generator) -> np.ndarray:
     """Each column divided by its standard deviation (if asked), plus 1e-10-scale jitter."""
-    sd = block.std(axis=0)
-    sd = np.where(sd > 0, sd, 1.0)
-    out = block / sd if standardize else block.copy()
+    exponents = _column_exponents(block)
+    if exponents.any():
+        # Squares of values beyond 2**511 overflow and those below 2**-537 underflow: the
+        # deviation is taken of the column times a power of two (exact), then scaled back.
+        unit = np.ldexp(block, -exponents)
+        sd = unit.std(axis=0)
+        sd = np.where(sd > 0, sd, 1.0)
+        out = unit / sd if standardize else block.copy()  # = block / (sd * 2**k), exactly
+        sd = np.ldexp(sd, exponents)
+    else:
+        sd = block.std(axis=0)
+        sd = np.where(sd > 0, sd, 1.0)
+        out = block / sd if standardize else block.copy()
     jitter_scale = _JITTER if standardize else _JITTER * sd
     out += jitter_scale * gen.standard_normal(block.shape)
     return np.ascontiguousarray(out)
@@ -236,6 +256,12 @@ def knn_control_information(
     standard deviations per continuous column, drawn from ``rng``, breaks them. It moves no
     count of genuinely distinct points, but it is random: fix ``rng`` for reproducible values.
 
+    **Scale.** Any finite values give the estimate of the same data at ordinary scale: a
+    continuous column whose largest magnitude lies outside [2**-400, 2**400] is scaled by a
+    power of two first (exact; per column when standardized, one for all columns otherwise),
+    so that neither s' - s nor the standard deviation overflows or underflows. Multiplying the
+    data by a power of two changes nothing, bit for bit.
+
     **Bias and failure modes.** The bias comes from the ratio p(a | s, s') varying inside the
     neighbour balls; it grows with the dimension (2 d continuous dimensions for d continuous
     state columns) and with k, and shrinks with n. It is negative when the displacements of
@@ -312,8 +338,15 @@ def knn_control_information(
         )
     a, n_actions = _check_action_counts(a_raw, k)
 
-    x = np.ascontiguousarray(x_all[:, ~cat])
-    delta = np.ascontiguousarray(xn_all[:, ~cat] - x)
+    x, xn = x_all[:, ~cat], xn_all[:, ~cat]
+    exponents = _column_exponents(np.vstack([x, xn]), common=not standardize)
+    if exponents.any():
+        # s' - s of values near the largest floats overflows: both are scaled by a power of
+        # two first (exact), per column if standardized (the scale cancels), else one for all
+        # (raw distances keep their proportions). Inside [2**-400, 2**400] nothing is scaled.
+        x, xn = np.ldexp(x, -exponents), np.ldexp(xn, -exponents)
+    x = np.ascontiguousarray(x)
+    delta = np.ascontiguousarray(xn - x)
     both = _codes(np.vstack([x_all[:, cat], xn_all[:, cat]]))
     n = a.size
     state_code, next_code = both[:n], both[n:]

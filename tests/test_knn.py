@@ -211,6 +211,32 @@ def test_invariant_to_scaling_continuous_columns(case, factors):
     assert scaled == pytest.approx(base, abs=1e-9)
 
 
+@pytest.mark.parametrize("standardize", [True, False])
+@pytest.mark.parametrize("factor", [1e200, 1e250, 1e300, 1e-200, 1e-250, 1e-300])
+def test_the_same_estimate_at_extreme_scales(factor, standardize):
+    # The standard deviation of raw values near 1e200 overflows and near 1e-200 underflows.
+    obs, a, nxt = transitions(3, 800, 2, 4, coupling=3.0)
+    base = ic.knn_control_information(obs, a, nxt, standardize=standardize, rng=0).expected
+    scaled = ic.knn_control_information(
+        obs * factor, a, nxt * factor, standardize=standardize, rng=0
+    ).expected
+    assert base > 1.0
+    assert scaled == pytest.approx(base, abs=1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(cases, st.integers(-960, 960), st.booleans())
+def test_invariant_to_scaling_by_a_power_of_two_bit_for_bit(case, power, standardize):
+    seed, n, d, n_actions = case
+    obs, a, nxt = transitions(seed, n, d, n_actions)
+    if np.bincount(a).min() <= 3:
+        return
+    f = 2.0**power
+    base = ic.knn_control_information(obs, a, nxt, standardize=standardize, rng=0).expected
+    got = ic.knn_control_information(obs * f, a, nxt * f, standardize=standardize, rng=0)
+    assert np.isfinite(base) and got.expected == base
+
+
 @settings(max_examples=20)
 @given(cases, st.floats(0, 2))
 def test_never_nan(case, coupling):
@@ -321,7 +347,7 @@ def test_measure_control_with_knn_needs_no_cells():
         executor="serial", rng=0, progress=False,
     )  # fmt: skip
     assert ds.sizes["run"] == 2
-    assert int(ds.n_cells.max()) == 0 and np.isnan(ds.empty_cell_fraction).all()
+    assert "n_cells" not in ds and "n_states_visited" not in ds  # no cells, no cell quantities
     assert abs(float(ds.mean_expected_mutual_information) - truth) < 0.08 * truth
     assert '"method":"knn"' in ds.attrs["config"]
     with pytest.raises(ValueError, match="'method' parameter of measure_control"):
