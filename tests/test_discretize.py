@@ -369,9 +369,38 @@ from sklearn.utils.estimator_checks import parametrize_with_checks  # noqa: E402
 _DISCRETIZERS = [VoronoiDiscretizer(n_cells=3, rng=0), GridDiscretizer(n_bins=3)]
 
 
+def _check_name(check) -> str:
+    return getattr(check, "func", check).__name__
+
+
 @parametrize_with_checks(_DISCRETIZERS)
 def test_scikit_learn_estimator_checks(estimator, check):
-    check(estimator)
+    if _check_name(check) == "check_array_api_input":
+        # scipy reads SCIPY_ARRAY_API once, when it is imported, and sklearn skips this check
+        # without it: run it in a process of its own that sets it, so that it is checked, not
+        # reported as skipped.
+        _run_in_array_api_process(estimator, check)
+    else:
+        check(estimator)
+
+
+def _run_in_array_api_process(estimator, check):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import json, sys\n"
+        "from sklearn.utils.estimator_checks import check_array_api_input\n"
+        "from infocontrol import GridDiscretizer, VoronoiDiscretizer\n"
+        "estimator = eval(sys.argv[1])\n"
+        "check_array_api_input(type(estimator).__name__, estimator, **json.loads(sys.argv[2]))\n"
+    )
+    env = {**os.environ, "SCIPY_ARRAY_API": "1"}
+    argv = [sys.executable, "-c", code, repr(estimator), json.dumps(check.keywords)]
+    done = subprocess.run(argv, env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
 
 
 @pytest.mark.parametrize("disc", _DISCRETIZERS, ids=lambda d: type(d).__name__)
