@@ -80,6 +80,29 @@ from infocontrol.action_sets import DiscreteActionSet  # noqa: E402
 
 __all__ += ["DiscreteActionSet"]
 
+# --- predictors beyond M: reach, baselines, comparison (reach.py, baselines.py, predictors.py) -
+from infocontrol.baselines import (  # noqa: E402
+    Imitation,
+    RandomPolicyReturn,
+    imitation,
+    random_policy_return,
+)
+from infocontrol.reach import (  # noqa: E402
+    REACH_METHODS,
+    ReachControlInformation,
+    reach_control_information,
+)
+
+__all__ += [
+    "REACH_METHODS",
+    "Imitation",
+    "RandomPolicyReturn",
+    "ReachControlInformation",
+    "imitation",
+    "random_policy_return",
+    "reach_control_information",
+]
+
 # --- learning lives in the subpackage infocontrol.learning ------------------------------------
 
 # --- submodules as attributes, imported on first use (PEP 562) -------------------------------
