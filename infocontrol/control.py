@@ -124,15 +124,31 @@ class _Layout:
     actions: np.ndarray | None  # original label of each compact action (for a policy)
 
 
+def _label_column(x, name: str):
+    """A one-column 2-D array of labels (e.g. ``random_walk``'s observations of a Discrete
+    space, or a discretizer's ``transform``) as 1-D; wider arrays are refused with a hint."""
+    if isinstance(x, np.ndarray) or hasattr(x, "__array__"):
+        arr = np.asarray(x)
+        if arr.ndim == 2 and arr.shape[1] == 1:
+            return arr[:, 0]
+        if arr.ndim == 2:
+            raise ValueError(
+                f"'{name}' must be a 1-D array of integer labels or a single (n_samples, 1) "
+                f"column; got shape {arr.shape}. Label multi-column observations first, e.g. "
+                "with Transitions.exact_labels() or a discretizer."
+            )
+    return x
+
+
 def _check_transitions(states, actions, next_states, n_states, n_actions):
     """Validate (s, a, s') labels; return int64 codes, n_states, n_actions, n_next and a layout.
 
     Sparse labels (e.g. one label of 2**40 among a few samples) are relabelled to 0..k-1 so that
     memory and time follow the samples and distinct labels, not the largest label.
     """
-    s = check_labels(states, "states")
-    a = check_labels(actions, "actions")
-    sp = check_labels(next_states, "next_states")
+    s = check_labels(_label_column(states, "states"), "states")
+    a = check_labels(_label_column(actions, "actions"), "actions")
+    sp = check_labels(_label_column(next_states, "next_states"), "next_states")
     n = check_same_length(states=s, actions=a, next_states=sp)
     top_s = int(s.max()) + 1
     top_sp = int(sp.max()) + 1
@@ -383,9 +399,11 @@ def control_information(
 
     Parameters
     ----------
-    states, actions, next_states : array_like of int, shape (n_samples,)
+    states, actions, next_states : array_like of int, shape (n_samples,) or (n_samples, 1)
         Transitions (s, a, s') as non-negative integer labels (e.g. Voronoi cells and action
-        indices). Whole-valued floats are accepted.
+        indices). Whole-valued floats are accepted, and so is a single column, such as the
+        observations :func:`infocontrol.random_walk` records for a ``Discrete`` observation
+        space (for wider observations use :meth:`infocontrol.Transitions.exact_labels`).
     estimator : str, default="plugin"
         Entropy estimator for H_s(S') and each H_s(S' | a), one of
         ``infocontrol.ENTROPY_ESTIMATORS`` (see :func:`infocontrol.entropy`). For ``nsb`` and
@@ -436,10 +454,11 @@ def control_information(
     Raises
     ------
     ValueError
-        Empty, non-1-D, negative, NaN or non-integer labels; different lengths; labels beyond
-        ``n_states``/``n_actions``; unknown ``estimator``, ``correction`` or ``state_weights``
-        (the message lists the valid names); a policy of the wrong shape, with negative entries
-        or rows not summing to 1, or combined with a non-plug-in estimator or a correction;
+        Empty, negative, NaN or non-integer labels, or neither 1-D nor one column; different
+        lengths; labels beyond ``n_states``/``n_actions``; unknown ``estimator``,
+        ``correction`` or ``state_weights`` (the message lists the valid names); a policy of
+        the wrong shape, with negative entries or rows not summing to 1, or combined with a
+        non-plug-in estimator or a correction;
         ``correction="panzeri_treves"`` with an estimator other than ``"plugin"``.
     TypeError
         Non-integer label arrays or parameters of the wrong type.
@@ -594,9 +613,17 @@ def control_information(
 
 
 def _n_action_pairs(s: np.ndarray, a: np.ndarray) -> int:
-    """Distinct (state, action) pairs of compact codes."""
-    n_a = int(a.max()) + 1
-    return int(np.count_nonzero(np.bincount(s * n_a + a)))
+    """Distinct (state, action) pairs of compact codes, in memory linear in the samples.
+
+    A sort of the pairs, not a ``bincount(s * n_actions + a)``: dense but large labels (6,000
+    transitions with labels below 12,000) would make that table 1.4e8 entries (1.1 GB).
+    """
+    if s.size == 0:
+        return 0
+    order = np.lexsort((a, s))
+    s_sorted, a_sorted = s[order], a[order]
+    new = (s_sorted[1:] != s_sorted[:-1]) | (a_sorted[1:] != a_sorted[:-1])
+    return int(np.count_nonzero(new)) + 1
 
 
 def _check_policy(policy, layout, n_actions, estimator, correction) -> np.ndarray:

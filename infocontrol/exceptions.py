@@ -19,3 +19,10 @@ class UndersampledWarning(UserWarning):
 class StoreWarning(UserWarning):
     """Stored units could not be trusted (damaged, legacy, another configuration): they were
     moved to the store's ``quarantine/`` folder and are computed again."""
+
+
+class ResolutionWarning(UserWarning):
+    """A cell estimate of control changed with the cells' resolution by more than the stated
+    tolerance (or the ranking of the action sets changed): the cells measure control at their
+    own resolution, which is then not the continuous M of the dynamics. The message gives both
+    readings and how to get the other one (``method="knn"``)."""

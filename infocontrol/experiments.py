@@ -1,9 +1,10 @@
-"""Measure the control an action set gives (random walk -> cells -> MI) and rank action sets.
+"""Measure the control an action set gives (random walk -> states -> MI) and rank action sets.
 
 Each run is a unit of work with its own seed, spawned from one ``SeedSequence``: walk a fresh
-environment with uniform random actions, tessellate its states into Voronoi cells, and estimate
-the expected mutual information between action and next cell (Fleer & Ritter 2017, eqs. 1-4).
-Runs go through any ``concurrent.futures.Executor`` and can be stored on disk and resumed.
+environment with uniform random actions, label its states (exactly for discrete observations,
+by Voronoi cells for continuous ones, or not at all for kNN), and estimate the expected mutual
+information between action and next state (Fleer & Ritter 2017, eqs. 1-4). Runs go through any
+``concurrent.futures.Executor`` and can be stored on disk and resumed.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import warnings
 
 import cloudpickle
 import numpy as np
@@ -19,19 +21,36 @@ from sklearn.base import clone
 
 from infocontrol._parallel import run_units
 from infocontrol._random import as_seed_sequence
-from infocontrol._validation import check_int, check_option, check_option_or_none
+from infocontrol._validation import check_bool, check_int, check_option, check_option_or_none
 from infocontrol.control import STATE_WEIGHTS
 from infocontrol.discretize import VoronoiDiscretizer
 from infocontrol.estimators import ENTROPY_ESTIMATORS, MI_CORRECTIONS
+from infocontrol.exceptions import ResolutionWarning
 from infocontrol.results import to_json
-from infocontrol.sampling import random_walk
+from infocontrol.sampling import _n_distinct_rows, random_walk
 
 __all__ = ["measure_control", "rank_action_sets", "MEASURE_METHODS", "TESSELLATIONS"]
 
 TESSELLATIONS = ("per_run", "shared")
-#: Names accepted by the ``method`` parameter: Voronoi cells + counts, or kNN without cells.
-MEASURE_METHODS = ("cells", "knn")
+#: Names accepted by the ``method`` parameter: chosen by the observations, exact labels of
+#: discrete observations, Voronoi cells + counts, or kNN without cells.
+MEASURE_METHODS = ("auto", "exact", "cells", "knn")
 _UNIT_KIND = "infocontrol.experiments/run-v1"
+# method="auto": a pilot walk of this many transitions per action set decides for spaces that
+# are not Discrete/MultiDiscrete; its observations are discrete when at most this fraction of
+# its 2 x n rows (observations and next observations) are distinct (a continuous state almost
+# never repeats; a grid world's repeat from the first steps).
+_PILOT_TRANSITIONS = 1000
+_DISCRETE_FRACTION = 0.5
+# The resolution check: the same walk at n_cells // _COARSE cells (cost <= 2x: the fit of the
+# coarse cells is ~1/4 of the fine one); a warning when the mean estimate changes by more than
+# _RESOLUTION_TOLERANCE of the larger reading, or the order of two action sets changes.
+_COARSE = 4
+_MIN_CHECKED_CELLS = 8
+_RESOLUTION_TOLERANCE = 0.25
+# Parameters of a discretizer (at any depth of get_params) that set its number of cells.
+_CELL_COUNT_PARAMS = ("n_cells", "n_clusters")
+_SEED_PARAMS = ("rng", "random_state")
 
 # Per-run variables: (long_name, units).
 _RUN_VARIABLES = {
@@ -51,6 +70,22 @@ _RUN_VARIABLES = {
         "mean squared distance of the run's states to their cell centre (NaN if unknown)",
         "observation units squared",
     ),
+    "cell_diameter": (
+        "resolution: twice the mean distance of the run's observations to the centroid of "
+        "their cell, each column divided by its standard deviation in the run",
+        "standard deviations",
+    ),
+    "mean_step": (
+        "mean distance |s' - s| of a step, in the units of cell_diameter",
+        "standard deviations",
+    ),
+    "coarse_n_cells": ("cells of the resolution check's coarse tessellation", "1"),
+    "coarse_cell_diameter": ("cell_diameter of the coarse tessellation", "standard deviations"),
+    "coarse_expected_mutual_information": (
+        "expected mutual information of the same walk in the coarse cells",
+        "nats",
+    ),
+    "n_states": ("distinct observations of the run (exact labels)", "1"),
 }
 
 
@@ -85,20 +120,91 @@ def _discretizer_config(discretizer) -> str:
 
 
 def _n_cells_of(discretizer, fallback: int) -> int:
-    if hasattr(discretizer, "n_cells_"):
-        return int(discretizer.n_cells_)
-    if hasattr(discretizer, "cluster_centers_"):
-        return int(len(discretizer.cluster_centers_))
+    final = discretizer[-1] if hasattr(discretizer, "steps") else discretizer  # a Pipeline
+    for disc in (discretizer, final):
+        if hasattr(disc, "n_cells_"):
+            return int(disc.n_cells_)
+        if hasattr(disc, "cluster_centers_"):
+            return int(len(disc.cluster_centers_))
     return int(fallback)
 
 
-def _fit_discretizer(template, X: np.ndarray, seed: np.random.SeedSequence):
+def _params_named(estimator, names) -> list[str]:
+    """Keys of ``get_params(deep=True)`` whose last component is one of ``names`` (sorted)."""
+    return sorted(k for k in estimator.get_params(deep=True) if k.rsplit("__", 1)[-1] in names)
+
+
+def _cell_counts(template) -> dict:
+    """The int cell-count parameters of a discretizer at any depth (e.g. ``steps`` of a
+    Pipeline, the ``estimator`` of a search): what the cap and the resolution check scale."""
+    params = template.get_params(deep=True)
+    return {
+        k: int(params[k])
+        for k in _params_named(template, _CELL_COUNT_PARAMS)
+        if isinstance(params[k], (int, np.integer)) and not isinstance(params[k], bool)
+    }
+
+
+def _seed_updates(disc, seed: np.random.SeedSequence) -> dict:
+    """Seeds for every ``rng``/``random_state`` parameter of ``disc``, at any depth.
+
+    The top level gets the run's seed as before (``rng``: the SeedSequence itself;
+    ``random_state``: an int drawn from it, scikit-learn's convention); nested ones (a
+    Pipeline's steps, a meta-estimator's ``estimator``) each get their own spawned child, in
+    the sorted order of their keys, so that the same ``rng`` gives the same fit always.
+    """
+    keys = _params_named(disc, _SEED_PARAMS)
+    updates = {}
+    nested = [k for k in keys if "__" in k]
+    children = np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key).spawn(len(nested))
+    for key in keys:
+        child = seed if "__" not in key else children[nested.index(key)]
+        if key.rsplit("__", 1)[-1] == "rng":
+            updates[key] = child
+        else:
+            updates[key] = int(child.generate_state(1)[0])
+    return updates
+
+
+def _fit_discretizer(template, X: np.ndarray, seed: np.random.SeedSequence, cells=None):
+    """Clone ``template``, set its cell counts (``cells``: key -> count) and seeds, fit."""
     disc = clone(template)
-    if "rng" in disc.get_params(deep=False):
-        disc.set_params(rng=seed)
-    elif "random_state" in disc.get_params(deep=False):
-        disc.set_params(random_state=int(seed.generate_state(1)[0]))
+    if cells:
+        disc.set_params(**cells)
+    disc.set_params(**_seed_updates(disc, seed))
     return disc.fit(X)
+
+
+def _capped(counts: dict, n_distinct: int) -> dict:
+    """Cell counts above the number of distinct observations, capped to it."""
+    return {k: min(v, n_distinct) for k, v in counts.items()}
+
+
+def _coarse(counts: dict) -> dict | None:
+    """The resolution check's cell counts, or None when there is nothing to check."""
+    if not counts or min(counts.values()) < _MIN_CHECKED_CELLS:
+        return None
+    return {k: v // _COARSE for k, v in counts.items()}
+
+
+def _resolution(X: np.ndarray, labels: np.ndarray, n: int | None = None):
+    """(cell diameter, mean step) in standardised units (see ``_RUN_VARIABLES``) of the rows
+    ``X`` = observations then next observations (``n`` of each: the steps) in cells ``labels``."""
+    with np.errstate(all="ignore"):
+        scale = X.std(axis=0)
+        scale = np.where(scale > 0, scale, 1.0)
+        Z = X / scale
+        codes, inverse = np.unique(labels, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        counts = np.bincount(inverse, minlength=codes.size)
+        centroids = np.column_stack(
+            [np.bincount(inverse, weights=z, minlength=codes.size) / counts for z in Z.T]
+        )
+        diameter = 2.0 * float(np.sqrt(((Z - centroids[inverse]) ** 2).sum(axis=1)).mean())
+        step = math.nan
+        if n is not None:
+            step = float(np.sqrt((((X[n:] - X[:n]) / scale) ** 2).sum(axis=1)).mean())
+    return (diameter if math.isfinite(diameter) else math.nan), step
 
 
 def _cell_labels(disc, X: np.ndarray) -> np.ndarray:
@@ -140,13 +246,22 @@ def _factory_description(names, owner: str) -> dict:
     return {n: f"The factory of action set {n!r} in the 'envs' parameter of {owner}" for n in names}
 
 
+class _Shared:
+    """A tessellation fitted once for all action sets and runs (``tessellation="shared"``),
+    with the resolution check's coarse one and the cell counts used."""
+
+    def __init__(self, fine, coarse, counts, coarse_counts):
+        self.fine, self.coarse = fine, coarse
+        self.counts, self.coarse_counts = counts, coarse_counts
+
+
 class _RunUnit:
-    """One run: walk -> tessellate -> estimate. Holds the factories and the discretizer."""
+    """One run: walk -> label the states -> estimate. Holds the factories and the discretizer."""
 
     def __init__(self, factories, discretizer, shared, where=None):
         self.factories = factories
         self.discretizer = discretizer
-        self.shared = shared  # fitted discretizer for tessellation="shared", else None
+        self.shared = shared  # a _Shared for tessellation="shared", else None
         self.where = where or {n: f"The factory of action set {n!r}" for n in factories}
 
     def __call__(self, config: dict) -> xr.Dataset:
@@ -158,60 +273,102 @@ class _RunUnit:
             tr = random_walk(env, config["n_transitions"], policy=config["policy"], rng=walk_seed)
         finally:
             env.close()
-        if config.get("method") == "knn":
+        method = config.get("method", "cells")
+        if method == "knn":
             return _knn_run(tr, config, est_seed)
-        if self.shared is not None:
-            disc = self.shared
-        else:
-            disc = _fit_discretizer(
-                self.discretizer, np.vstack([tr.observations, tr.next_observations]), disc_seed
+
+        def estimate(s, s_next, n_states, n_bootstrap, seed):
+            return control_information(
+                s,
+                tr.actions,
+                s_next,
+                estimator=config["estimator"],
+                correction=config["correction"],
+                state_weights=config["state_weights"],
+                n_states=n_states,
+                n_actions=tr.n_actions,
+                rng=seed,
+                n_bootstrap=n_bootstrap,
             )
+
+        if method == "exact":
+            s, s_next = tr.exact_labels()
+            ci = estimate(s, s_next, None, config["n_bootstrap"], est_seed)
+            ds = _run_dataset(ci, tr)
+            ds["n_states"] = ((), int(np.union1d(s, s_next).size))
+            return ds
+
+        X = np.vstack([tr.observations, tr.next_observations])
+        n = len(tr)
+        coarse_counts = None
+        if self.shared is not None:
+            disc, coarse = self.shared.fine, self.shared.coarse
+            counts, coarse_counts = self.shared.counts, self.shared.coarse_counts
+        else:
+            counts = _cell_counts(self.discretizer)
+            if counts and max(counts.values()) > (distinct := _n_distinct_rows(X)):
+                counts = _capped(counts, distinct)  # noted in the result's attrs
+            disc = _fit_discretizer(self.discretizer, X, disc_seed, counts)
+            coarse = None
+            if config.get("resolution_check"):
+                coarse_counts = _coarse(counts)
+                if coarse_counts is not None:
+                    coarse = _fit_discretizer(self.discretizer, X, disc_seed, coarse_counts)
         s = _cell_labels(disc, tr.observations)
         s_next = _cell_labels(disc, tr.next_observations)
-        n_cells = _n_cells_of(disc, config["n_cells"])
-        ci = control_information(
-            s,
-            tr.actions,
-            s_next,
-            estimator=config["estimator"],
-            correction=config["correction"],
-            state_weights=config["state_weights"],
-            n_states=n_cells,
-            n_actions=tr.n_actions,
-            rng=est_seed,
-            n_bootstrap=config["n_bootstrap"],
+        # Without a cell count anywhere: the labels' range (as control_information's default).
+        top = int(max(s.max(), s_next.max())) + 1
+        n_cells = _n_cells_of(disc, max(counts.values()) if counts else config["n_cells"] or top)
+        ci = estimate(s, s_next, n_cells, config["n_bootstrap"], est_seed)
+        ds = _run_dataset(
+            ci, tr, n_cells, 1.0 - ci.n_states_visited / n_cells, _inertia(disc, tr.observations, s)
         )
-        return _run_dataset(
-            ci,
-            tr,
-            n_cells,
-            1.0 - ci.n_states_visited / n_cells,
-            _inertia(disc, tr.observations, s),
-        )
+        diameter, step = _resolution(X, np.concatenate([s, s_next]), n)
+        ds["cell_diameter"] = ((), diameter)
+        ds["mean_step"] = ((), step)
+        if coarse is not None:
+            sc = _cell_labels(coarse, tr.observations)
+            sc_next = _cell_labels(coarse, tr.next_observations)
+            n_coarse = _n_cells_of(coarse, max(coarse_counts.values()))
+            ci_coarse = estimate(sc, sc_next, n_coarse, 0, est_seed)
+            ds["coarse_n_cells"] = ((), n_coarse)
+            ds["coarse_cell_diameter"] = ((), _resolution(X, np.concatenate([sc, sc_next]))[0])
+            ds["coarse_expected_mutual_information"] = ((), float(ci_coarse.expected))
+        return ds
 
 
-def _run_dataset(ci, tr, n_cells, empty_cell_fraction, inertia) -> xr.Dataset:
-    """The per-run variables of one estimate (``_RUN_VARIABLES``) as a Dataset of scalars."""
+def _run_dataset(ci, tr, n_cells=None, empty_cell_fraction=None, inertia=None) -> xr.Dataset:
+    """The per-run variables of one estimate (``_RUN_VARIABLES``) as a Dataset of scalars;
+    the cell variables only for a cell estimate (``n_cells`` given), the per-state sampling
+    adequacy only for labelled states (not for kNN: ``n_cells`` is None and ``ci`` a kNN
+    result, see ``_knn_run``)."""
     values = {
         "expected_mutual_information": float(ci.expected),
         "expected_mutual_information_stderr": float(ci.stderr),
         "n_samples": int(ci.n_samples),
         "n_episodes": int(tr.n_episodes),
-        "n_cells": n_cells,
-        "n_states_visited": int(ci.n_states_visited),
-        "empty_cell_fraction": empty_cell_fraction,
-        "mean_samples_per_state": float(ci.mean_samples_per_state),
-        "mean_samples_per_state_action": float(ci.mean_samples_per_state_action),
-        "tessellation_inertia": inertia,
     }
+    if ci.estimator != "knn":
+        values.update(
+            n_states_visited=int(ci.n_states_visited),
+            mean_samples_per_state=float(ci.mean_samples_per_state),
+            mean_samples_per_state_action=float(ci.mean_samples_per_state_action),
+        )
+    if n_cells is not None:
+        values.update(
+            n_cells=int(n_cells),
+            empty_cell_fraction=float(empty_cell_fraction),
+            tessellation_inertia=float(inertia),
+        )
     ds = xr.Dataset({k: ((), v) for k, v in values.items()})
-    for name, (long_name, units) in _RUN_VARIABLES.items():
+    for name in ds.data_vars:
+        long_name, units = _RUN_VARIABLES[name]
         ds[name].attrs.update(long_name=long_name, units=units)
     return ds
 
 
 def _knn_run(tr, config: dict, seed) -> xr.Dataset:
-    """One run's values with ``method="knn"``: no cells (their variables are NaN or 0)."""
+    """One run's values with ``method="knn"``: no cells, so no cell or per-state variables."""
     from infocontrol.knn import knn_control_information
 
     ci = knn_control_information(
@@ -223,11 +380,13 @@ def _knn_run(tr, config: dict, seed) -> xr.Dataset:
         rng=seed,
         n_bootstrap=config["n_bootstrap"],
     )
-    return _run_dataset(ci, tr, 0, math.nan, math.nan)
+    return _run_dataset(ci, tr)
 
 
-def _shared_tessellation(factories, names, template, n_transitions, policy, seed, where):
-    """One tessellation for all action sets: fit on pooled pilot walks, one per action set."""
+def _shared_tessellation(factories, names, template, n_transitions, policy, seed, where, check):
+    """One tessellation for all action sets: fit on pooled pilot walks, one per action set
+    (cell counts capped to the distinct pooled observations; with ``check``, the resolution
+    check's coarse tessellation too)."""
     per_set = max(1, n_transitions // len(names))
     walks = []
     for name, walk_seed in zip(names, seed.spawn(len(names) + 1)[1:], strict=True):
@@ -243,7 +402,17 @@ def _shared_tessellation(factories, names, template, n_transitions, policy, seed
             "tessellation='shared' needs the same observation size for every action set; got "
             f"{sorted(widths)}. Use tessellation='per_run'."
         )
-    return _fit_discretizer(template, np.vstack(walks), seed.spawn(1)[0])
+    X = np.vstack(walks)
+    fit_seed = seed.spawn(1)[0]
+    counts = _cell_counts(template)
+    if counts and max(counts.values()) > (distinct := _n_distinct_rows(X)):
+        counts = _capped(counts, distinct)
+    fine = _fit_discretizer(template, X, fit_seed, counts)
+    coarse_counts = _coarse(counts) if check else None
+    coarse = None
+    if coarse_counts is not None:
+        coarse = _fit_discretizer(template, X, fit_seed, coarse_counts)
+    return _Shared(fine, coarse, counts, coarse_counts)
 
 
 def _summaries(values: np.ndarray):
@@ -256,6 +425,123 @@ def _summaries(values: np.ndarray):
         else np.full_like(mean, np.nan)
     )
     return mean, sem
+
+
+def _discrete_space(space) -> bool:
+    from gymnasium.spaces import Discrete, MultiBinary, MultiDiscrete
+
+    return isinstance(space, (Discrete, MultiDiscrete, MultiBinary))
+
+
+def _resolve_auto(factories, names, where, n_transitions, policy, seed) -> tuple[str, str]:
+    """``method="auto"``: ``"exact"`` if every action set's observations are discrete, else
+    ``"cells"``; and the reason, for the result's attributes.
+
+    A ``Discrete``, ``MultiDiscrete`` or ``MultiBinary`` observation space is discrete. Any
+    other (a Box) is judged by a pilot walk of ``min(n_transitions, 1000)`` transitions: its
+    observations are discrete when at most half of its rows (observations and next
+    observations) are distinct. Continuous states almost never repeat.
+    """
+    reasons = []
+    for name, walk_seed in zip(names, seed.spawn(len(names)), strict=True):
+        env = _make_env(factories, name, where[name])
+        try:
+            space = getattr(env, "observation_space", None)
+            if _discrete_space(space):
+                reasons.append(f"{name!r}: {type(space).__name__} observations")
+                continue
+            tr = random_walk(env, min(n_transitions, _PILOT_TRANSITIONS), policy=policy,
+                             rng=walk_seed)  # fmt: skip
+        finally:
+            env.close()
+        rows = 2 * len(tr)
+        distinct = _n_distinct_rows(np.vstack([tr.observations, tr.next_observations]))
+        if distinct > _DISCRETE_FRACTION * rows:
+            return "cells", (
+                f"action set {name!r}: {distinct} distinct observations in the {rows} rows of a "
+                "pilot walk, continuous states"
+            )
+        reasons.append(f"{name!r}: {distinct} distinct observations in {rows} pilot rows")
+    return "exact", "discrete observations (" + "; ".join(reasons) + ")"
+
+
+def _cap_note(ds, requested: int) -> str:
+    """Which runs had fewer distinct observations than the requested cells ('' if none)."""
+    used = ds["n_cells"].values
+    if not np.any(used < requested):
+        return ""
+    parts = []
+    for i, name in enumerate(ds["action_set"].values):
+        runs = np.flatnonzero(used[i] < requested)
+        if runs.size:
+            parts.append(
+                f"{name!r} runs {runs.tolist()} ({int(used[i, runs].min())}-"
+                f"{int(used[i, runs].max())} cells)"
+            )
+    return (
+        f"n_cells={requested} exceeds the distinct observations of some runs; those were "
+        "tessellated with one cell per distinct observation (capped, not refused): "
+        + "; ".join(parts)
+    )
+
+
+def _order(names, values) -> str:
+    order = np.argsort(-np.asarray(values), kind="stable")
+    return " > ".join(f"{names[i]} {values[i]:.3f}" for i in order)
+
+
+def _check_resolution(ds, tessellation: str) -> str:
+    """Compare the estimate at n_cells with the coarse one; warn if the estimate (of any
+    action set) or the order of the action sets changes; return the finding for the attrs."""
+    # Runs capped below the checked number of cells have no coarse reading (NaN): compared
+    # are the action sets with one.
+    checked = ds["coarse_expected_mutual_information"].notnull().all("run").values
+    ds = ds.isel(action_set=np.flatnonzero(checked))
+    if ds.sizes["action_set"] == 0:
+        return f"skipped: fewer than {_MIN_CHECKED_CELLS} cells in every run"
+    names = [str(n) for n in ds["action_set"].values]
+    fine = ds["expected_mutual_information"].mean("run").values
+    coarse = ds["coarse_expected_mutual_information"].mean("run").values
+    n_fine = int(np.median(ds["n_cells"].values))
+    n_coarse = int(np.median(ds["coarse_n_cells"].values))
+    d_fine = float(ds["cell_diameter"].mean())
+    d_coarse = float(ds["coarse_cell_diameter"].mean())
+    step = float(ds["mean_step"].mean())
+    top = np.maximum(np.abs(fine), np.abs(coarse))
+    change = np.divide(np.abs(fine - coarse), top, out=np.zeros_like(top), where=top > 0)
+    worst = int(np.argmax(change))
+    sign = np.sign(fine[:, None] - fine[None, :]) * np.sign(coarse[:, None] - coarse[None, :])
+    reordered = len(names) > 1 and bool(np.any(sign < 0))
+    finding = (
+        f"M at {n_fine} cells (mean cell diameter {d_fine:.3g} sd, mean step {step:.3g} sd) "
+        f"against {n_coarse} cells (diameter {d_coarse:.3g} sd): largest change "
+        f"{100 * change[worst]:.0f}% ({names[worst]}: {fine[worst]:.3f} against "
+        f"{coarse[worst]:.3f} nats); order {'changed' if reordered else 'kept'}"
+    )
+    if change[worst] <= _RESOLUTION_TOLERANCE and not reordered:
+        return finding + f" (within the {100 * _RESOLUTION_TOLERANCE:.0f}% tolerance)."
+    what = (
+        f"the ranking changes: {_order(names, fine)} at {n_fine} cells, but "
+        f"{_order(names, coarse)} at {n_coarse} cells"
+        if reordered
+        else f"M of {names[worst]!r} is {fine[worst]:.3f} nats at {n_fine} cells but "
+        f"{coarse[worst]:.3f} at {n_coarse} cells, a change of {100 * change[worst]:.0f}% "
+        f"(more than {100 * _RESOLUTION_TOLERANCE:.0f}%)"
+    )
+    warnings.warn(
+        f"The cell estimate of control depends on the resolution of the cells: {what}. The mean "
+        f"cell diameter is {d_fine:.3g} standard deviations at {n_fine} cells and "
+        f"{d_coarse:.3g} at {n_coarse} (tessellation {tessellation}); a step moves "
+        f"{step:.3g} on average. Two readings: (1) this is control at the resolution of these "
+        "cells, where actions whose effects stay inside a cell count as no control: the "
+        "quantity to compare when a learner sees the states through these cells (keep "
+        "n_cells fixed and compare action sets at it); (2) for the continuous "
+        "M = I(A; S' | S) of the dynamics, whatever the size of the effects, use "
+        "method='knn'. Pass check_resolution=False to skip this check.",
+        ResolutionWarning,
+        stacklevel=4,
+    )
+    return finding + "; warned (ResolutionWarning)."
 
 
 def _measure(
@@ -277,9 +563,10 @@ def _measure(
     progress,
     store,
     owner,
-    method="cells",
+    method="auto",
     categorical=None,
     k=3,
+    check_resolution=True,
 ):
     if not isinstance(envs, dict) or not envs:
         raise TypeError(
@@ -296,11 +583,11 @@ def _measure(
             )
     n_transitions = check_int(n_transitions, "n_transitions", low=2, owner=owner)
     check_option(method, "method", MEASURE_METHODS, owner=owner)
+    check_resolution = check_bool(check_resolution, "check_resolution", owner=owner)
     if method == "knn":
-        n_cells = 0 if n_cells is None else n_cells  # no tessellation: n_cells is unused
         k = check_int(k, "k", low=1, owner=owner)
         categorical = [] if categorical is None else [int(c) for c in categorical]
-    else:
+    elif n_cells is not None:
         n_cells = check_int(n_cells, "n_cells", low=1, owner=owner)
     n_runs = check_int(n_runs, "n_runs", low=1, owner=owner)
     n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=0, owner=owner)
@@ -315,11 +602,12 @@ def _measure(
             f"got estimator={estimator!r}."
         )
     policy_list = None if policy is None else np.asarray(policy, dtype=np.float64).tolist()
-    template = VoronoiDiscretizer(n_cells) if discretizer is None else discretizer
-    if not hasattr(template, "fit") or not hasattr(template, "transform"):
+    if discretizer is not None and (
+        not hasattr(discretizer, "fit") or not hasattr(discretizer, "transform")
+    ):
         raise TypeError(
             f"The 'discretizer' parameter of {owner} must be a scikit-learn style transformer "
-            f"with fit/transform; got {type(template).__name__}."
+            f"with fit/transform; got {type(discretizer).__name__}."
         )
     root = as_seed_sequence(rng, owner)
     runs_root, tessellation_root = root.spawn(2)
@@ -329,11 +617,33 @@ def _measure(
     names = list(envs)
     where = _factory_description(names, owner)
 
+    chosen = f"method={method!r}"
+    if method == "auto":
+        if discretizer is not None:
+            method, chosen = "cells", "method='auto' with a discretizer: cells"
+        else:
+            # A third child of the root: the runs' and the tessellation's seeds stay as they were.
+            method, why = _resolve_auto(
+                envs, names, where, n_transitions, policy_list, root.spawn(1)[0]
+            )
+            chosen = f"method='auto' chose {method!r}: {why}"
+    if method == "cells":
+        if n_cells is None and discretizer is None:
+            raise TypeError(
+                f"The 'n_cells' parameter of {owner} must be an int in the range [1, inf) for "
+                f"cell estimates ({chosen}). Got None instead."
+            )
+        template = VoronoiDiscretizer(n_cells) if discretizer is None else discretizer
+    else:
+        template = None
+    n_cells_key = 0 if method == "knn" and n_cells is None else n_cells
+    check = method == "cells" and check_resolution
+
     shared = None
     tessellation_config: object = "per_run"
     if tessellation == "shared" and method == "cells":
         shared = _shared_tessellation(
-            envs, names, template, n_transitions, policy_list, tessellation_root, where
+            envs, names, template, n_transitions, policy_list, tessellation_root, where, check
         )
         tessellation_config = {
             "shared": _seed_config(tessellation_root),
@@ -350,19 +660,25 @@ def _measure(
                     "action_set": name,
                     "factory": digest,
                     "n_transitions": n_transitions,
-                    "n_cells": n_cells,
+                    "n_cells": n_cells_key if method != "exact" else 0,
                     "estimator": estimator,
                     "correction": correction,
                     "state_weights": state_weights,
                     "n_bootstrap": n_bootstrap,
                     "policy": policy_list,
-                    "discretizer": _discretizer_config(template),
+                    "discretizer": _discretizer_config(template) if template else "none",
                     "tessellation": tessellation_config,
                     "seed": _seed_config(seed),
                 }
             )
-            if method == "knn":  # only then: the keys of stored cell runs stay as they were
+            # Added only where they apply: the keys of stored cell runs without the check
+            # stay as they were.
+            if method == "knn":
                 configs[-1].update(method="knn", k=k, categorical=categorical)
+            elif method == "exact":
+                configs[-1].update(method="exact")
+            elif check:
+                configs[-1].update(resolution_check=_COARSE)
     unit = _RunUnit(dict(envs), template, shared, where)
     results = run_units(
         unit,
@@ -380,7 +696,8 @@ def _measure(
     ds = xr.concat(per_set, dim="action_set", data_vars="all")
     ds = ds.assign_coords(action_set=np.array(names, dtype=object), run=np.arange(n_runs))
     ds = ds.transpose("action_set", "run")
-    for name, (long_name, units) in _RUN_VARIABLES.items():
+    for name in ds.data_vars:
+        long_name, units = _RUN_VARIABLES[name]
         ds[name].attrs.update(long_name=long_name, units=units)
 
     mean, sem = _summaries(ds["expected_mutual_information"].values)
@@ -395,36 +712,125 @@ def _measure(
     config = {
         "action_sets": names,
         "n_transitions": n_transitions,
-        "n_cells": n_cells,
+        "n_cells": n_cells_key if method != "exact" else 0,
         "n_runs": n_runs,
         "estimator": estimator,
         "correction": correction,
         "state_weights": state_weights,
         "n_bootstrap": n_bootstrap,
         "policy": policy_list,
-        "discretizer": _discretizer_config(template),
+        "discretizer": _discretizer_config(template) if template else "none",
         "tessellation": tessellation,
         "seed": _seed_config(root),
+        "method": method,
     }
     if method == "knn":
-        config.update(method="knn", k=k, categorical=categorical)
+        config.update(k=k, categorical=categorical)
+    if method == "cells":
+        config.update(check_resolution=check)
     ds.attrs.update(
         config=to_json(config),
-        estimator=str(estimator),
-        correction="none" if correction is None else str(correction),
-        tessellation=tessellation,
+        method=method,
+        method_choice=chosen,
+        estimator="knn" if method == "knn" else str(estimator),
+        correction="none" if correction is None or method == "knn" else str(correction),
+        tessellation=tessellation if method == "cells" else "none",
         units="nats",
+        error_bar=(
+            "sem_expected_mutual_information: the standard error of the mean over independent "
+            "runs (walks); it does not include the estimator's bias"
+        ),
     )
+    if method == "exact":
+        ds.attrs["resolution"] = (
+            "exact: one state label per distinct observation (Transitions.exact_labels), no cells"
+        )
+    elif method == "knn":
+        ds.attrs.update(
+            quantity="the continuous M = I(A; S' | S) of the dynamics, no cells",
+            k=k,
+            n_transitions=n_transitions,
+            standardization=(
+                "each continuous column of s, and of s' - s, divided by its own standard "
+                "deviation in the run"
+            ),
+            categorical=json.dumps(categorical),
+            bias_note=(
+                "the error bar is over runs and does not include the kNN estimator's bias, "
+                "measured with k=3 on systems of known M (README; examples/knn_regimes.py "
+                "--part errors) from -5.1% (11-D, N=2e4) to +3.4% (2-D, N=2e4), within 2.1% "
+                "at N=2e5; larger k is more biased, and deterministic dynamics converge "
+                "slowly (Acrobot: -30 to -34% at N=1e5, paper/study/knn_convergence.md)"
+            ),
+        )
+    else:
+        diameter = float(ds["cell_diameter"].mean())
+        ds.attrs.update(
+            mean_cell_diameter=diameter,
+            resolution=(
+                f"control at the resolution of the cells: mean cell diameter {diameter:.3g} "
+                "standard deviations of the observations (cell_diameter), tessellation "
+                + (
+                    "fitted per run (action sets compared at the same n_cells; their cells differ)"
+                    if tessellation == "per_run"
+                    else "shared by every action set and run (the same cells)"
+                )
+            ),
+        )
+        if n_cells is not None and (note := _cap_note(ds, n_cells)):
+            ds.attrs["n_cells_note"] = note
+        if "coarse_expected_mutual_information" in ds:
+            ds.attrs["resolution_check"] = _check_resolution(ds, tessellation)
+        elif check:
+            ds.attrs["resolution_check"] = (
+                f"skipped: the discretizer has no cell count ({', '.join(_CELL_COUNT_PARAMS)}) "
+                f"of at least {_MIN_CHECKED_CELLS} to divide by {_COARSE}"
+            )
     return ds
+
+
+_METHODS_DOC = """
+    **What each method measures, and when it is the quantity you want.** All estimate
+    M = I(A; S' | S), eq. (4), from the same walks; they differ in what a state is.
+
+    - ``exact`` (the default for discrete observations): the states are the observations.
+      M is the control information of the discrete MDP itself (Taxi, FrozenLake, a grid
+      world), with no resolution to choose.
+    - ``cells`` (the default for continuous observations, the reference paper's method): the
+      states are Voronoi cells, and M is **control at the resolution of the cells**: an
+      action whose effect stays inside a cell counts as no control. More cells (smaller
+      ``cell_diameter``, against the ``mean_step`` of the dynamics) see smaller effects; more
+      samples per cell do not. It is the quantity to compare when an agent perceives the
+      states through such cells (in the first study's Mountain Car the Grassberger cell
+      estimate correlated +0.90 with learning, the kNN estimate -0.10): compare action sets
+      at one ``n_cells``, or with ``tessellation="shared"`` in the same cells.
+    - ``knn``: the **continuous M of the dynamics**, whatever the size of the effects. For
+      deterministic dynamics it is the entropy of the distinct actions: two torques that
+      differ at all are told apart. Its error bar is over runs and excludes its bias.
+
+    Worked example, Pendulum-v1 with five torque tables (``DiscreteActionSet``; 50,000
+    transitions; the continuous M computed from the equations): ``five`` [-2, -1, 0, 1, 2]
+    1.601 nats, ``weak_three`` [-0.5, 0, 0.5] 1.098, ``three`` [-2, 0, 2] 1.092,
+    ``three+noop_dup`` [-2, 0, 0, 2] 1.036, ``bang_bang`` [-2, 2] 0.690; kNN gave this
+    order (7-10% low). Cells at 1,000 ranked ``three > three+noop_dup > five > bang_bang >
+    weak_three``: at that resolution a push of 0.5 rarely leaves its cell, and ``weak_three``
+    at 200,000 transitions read 0.090 nats at 500 cells, 0.271 at 2,000 and 0.708 at 10,000.
+    Both are right answers to different questions; ``check_resolution`` warns
+    (``ResolutionWarning``) when the cell reading moves by more than 25% between ``n_cells``
+    and ``n_cells // 4``, or the ranking changes, so that the question is chosen knowingly."""
 
 
 _SHARED_DOC = """
     n_transitions : int
         Transitions (s, a, s') per run, collected by one uniform random walk
         (:func:`infocontrol.random_walk`) of a fresh environment.
-    n_cells : int
-        Voronoi cells of the default tessellation (and the number of state labels); unused
-        (may be None) with ``method="knn"``.
+    n_cells : int, optional
+        Voronoi cells of the default tessellation (and the number of state labels) of a cell
+        estimate; needed when ``method`` is or chooses ``"cells"`` without a ``discretizer``,
+        unused by ``"exact"`` and ``"knn"``. A run whose walk has fewer distinct observations
+        than ``n_cells`` is tessellated with one cell per distinct observation (capped, not
+        refused: its ``n_cells`` variable holds the count used, and ``attrs["n_cells_note"]``
+        names the action sets and runs).
     n_runs : int, default=20
         Independent runs per action set.
     estimator : str, default="grassberger"
@@ -441,8 +847,13 @@ _SHARED_DOC = """
     discretizer : transformer, optional
         Unfitted scikit-learn style estimator mapping observations to int labels, through
         ``predict`` (1-D, as ours and KMeans) or else a one-column ``transform``; cloned and
-        fitted per run (its ``rng``, if any, is set from the run's seed). Default:
-        ``VoronoiDiscretizer(n_cells)``.
+        fitted per run. Every ``rng`` and ``random_state`` parameter found by
+        ``get_params(deep=True)`` (a Pipeline's steps, a search's ``estimator``) is set from
+        the run's seed: the top level's to the seed (an int for ``random_state``, as
+        scikit-learn's meta-estimators do), each nested one to its own spawned child, so the
+        same ``rng`` gives the same result. Its ``n_cells``/``n_clusters`` parameters (at any
+        depth) are what the cap and the resolution check change. Default:
+        ``VoronoiDiscretizer(n_cells)``; giving one makes ``method="auto"`` choose cells.
     tessellation : {"per_run", "shared"}, default="per_run"
         ``per_run`` fits the cells to each run's own states (observations and next
         observations), as the reference paper does; ``shared`` fits one tessellation to pooled
@@ -476,15 +887,31 @@ _SHARED_DOC = """
         and used only if it verifies; a damaged one is moved to ``quarantine/`` and rerun
         (see :class:`infocontrol.results.UnitStore`). The directory must be writable:
         checked before any run starts.
-    method : {"cells", "knn"}, default="cells"
-        ``cells``: tessellate and count (the reference paper's method, with ``estimator`` and
-        ``correction``). ``knn``: :func:`infocontrol.knn_control_information` on the
-        observations themselves, no tessellation (``n_cells``, ``estimator``, ``correction``,
-        ``discretizer`` and ``tessellation`` are unused; the cell variables are NaN or 0).
+    method : {"auto", "exact", "cells", "knn"}, default="auto"
+        What is measured (see Notes). ``exact``: one state label per distinct observation
+        (:meth:`infocontrol.Transitions.exact_labels`), the control information of the
+        discrete MDP itself, no cells. ``cells``: Voronoi cells and counts (the reference
+        paper's method): control at the resolution of the cells, with its resolution stated
+        and checked (``check_resolution``). ``knn``:
+        :func:`infocontrol.knn_control_information` on the observations, the continuous
+        M = I(A; S' | S) (``n_cells``, ``estimator``, ``correction``, ``discretizer`` and
+        ``tessellation`` are unused; no cell variables). ``auto``: ``exact`` when every action
+        set's observations are discrete (a ``Discrete``/``MultiDiscrete``/``MultiBinary``
+        space, or a Box whose pilot walk of min(n_transitions, 1000) transitions repeats: at
+        most half of its observation rows distinct), else ``cells``; ``cells`` whenever a
+        ``discretizer`` is given. The choice is in ``attrs["method"]`` and
+        ``attrs["method_choice"]``.
     categorical : list of int, optional
         With ``method="knn"``: observation columns matched exactly (e.g. a one-hot pick).
     k : int, default=3
-        With ``method="knn"``: neighbours per sample."""
+        With ``method="knn"``: neighbours per sample.
+    check_resolution : bool, default=True
+        With cells: fit a second tessellation with ``n_cells // 4`` cells to the same walk
+        (at most twice the cost of a run; skipped below 8 cells or for a discretizer without
+        ``n_cells``/``n_clusters``) and warn with :class:`infocontrol.exceptions.ResolutionWarning`
+        when the mean estimate of an action set changes by more than 25% of the larger
+        reading, or the order of two action sets changes. The coarse readings are kept
+        (``coarse_*`` variables) and the finding in ``attrs["resolution_check"]``."""
 
 
 def measure_control(
@@ -505,9 +932,10 @@ def measure_control(
     rng=None,
     progress=True,
     store=None,
-    method="cells",
+    method="auto",
     categorical=None,
     k=3,
+    check_resolution=True,
 ) -> xr.Dataset:
     """Expected control information of one action set, over independent runs.
 
@@ -520,29 +948,43 @@ def measure_control(
     Returns
     -------
     xarray.Dataset
-        Over dim ``run``: ``expected_mutual_information`` and the sampling adequacy
-        (``n_samples``, ``n_episodes``, ``n_cells``, ``n_states_visited``,
-        ``empty_cell_fraction``, ``mean_samples_per_state``,
-        ``mean_samples_per_state_action``, ``tessellation_inertia``); scalars
-        ``mean_expected_mutual_information`` and ``sem_expected_mutual_information``; the
-        configuration as the JSON attribute ``config``.
+        Over dim ``run``: ``expected_mutual_information``, its bootstrap ``..._stderr``,
+        ``n_samples`` and ``n_episodes``; for labelled states (``exact``, ``cells``) the
+        sampling adequacy ``n_states_visited``, ``mean_samples_per_state`` and
+        ``mean_samples_per_state_action``; with ``exact`` ``n_states``; with ``cells``
+        ``n_cells``, ``empty_cell_fraction``, ``tessellation_inertia``, the resolution
+        ``cell_diameter`` and ``mean_step`` and the check's ``coarse_n_cells``,
+        ``coarse_cell_diameter`` and ``coarse_expected_mutual_information``. Scalars
+        ``mean_expected_mutual_information`` and ``sem_expected_mutual_information``. Attributes:
+        ``method`` and ``method_choice``, ``error_bar``, the JSON ``config``; with cells
+        ``resolution``, ``mean_cell_diameter``, ``tessellation``, ``resolution_check`` and
+        (if capped) ``n_cells_note``; with kNN ``quantity``, ``k``, ``n_transitions``,
+        ``standardization``, ``categorical`` and ``bias_note``.
 
     Raises
     ------
     TypeError
-        A non-callable or unpicklable factory, a non-Discrete action space, a bad executor.
+        A non-callable or unpicklable factory, a non-Discrete action space, a bad executor,
+        no ``n_cells`` for a cell estimate.
     ValueError
-        Bad sizes or options (the message names the parameter), NaN observations, more cells
-        than distinct states.
+        Bad sizes or options (the message names the parameter), NaN observations.
+
+    Warns
+    -----
+    ResolutionWarning
+        A cell estimate that changes with the resolution (``check_resolution``).
 
     Notes
     -----
+    {methods}
+
     Per run: O(n_transitions) environment steps, a Voronoi fit (see
-    :class:`infocontrol.VoronoiDiscretizer`) and an O(N log N) estimate. Units: nats. Every
-    estimate is biased when ``mean_samples_per_state_action`` is small (~1 in the reference
-    paper's regime; the plug-in upward by up to ~30%, Grassberger, the default, by up to ~13%
-    either way): check it, and compare action sets at equal sampling. The standard error of the
-    mean is over runs (the reference paper's error bar).
+    :class:`infocontrol.VoronoiDiscretizer`; the resolution check adds one with a quarter of
+    the cells) and an O(N log N) estimate. Units: nats. Every count estimate is biased when
+    ``mean_samples_per_state_action`` is small (~1 in the reference paper's regime; the
+    plug-in upward by up to ~30%, Grassberger, the default, by up to ~13% either way): check
+    it, and compare action sets at equal sampling. The standard error of the mean is over runs
+    (the reference paper's error bar); it does not include the estimator's bias.
 
     References
     ----------
@@ -554,12 +996,22 @@ def measure_control(
     >>> import infocontrol as ic
     >>> from infocontrol.testing import FiniteMDPEnv
     >>> env = FiniteMDPEnv.random(n_states=4, n_actions=3, rng=1)
-    >>> ds = ic.measure_control(lambda: env, n_transitions=4000, n_cells=4, n_runs=2,
+    >>> ds = ic.measure_control(lambda: env, n_transitions=4000, n_runs=2,
     ...                         executor="serial", rng=0, progress=False)
-    >>> ds.sizes["run"], bool(ds.empty_cell_fraction.max() == 0)
-    (2, True)
+    >>> ds.attrs["method"], ds.n_states.values.tolist()   # 4 positions: labelled exactly
+    ('exact', [4, 4])
     >>> abs(float(ds.mean_expected_mutual_information) - env.exact_control_information()) < 0.02
     True
+
+    Continuous observations are cut into cells, whose resolution the result states:
+
+    >>> import gymnasium as gym
+    >>> ds = ic.measure_control(lambda: gym.make("CartPole-v1"), n_transitions=2000,
+    ...                         n_cells=40, n_runs=2, executor="serial", rng=0, progress=False)
+    >>> ds.attrs["method"], ds.coarse_n_cells.values.tolist()
+    ('cells', [10, 10])
+    >>> ds.attrs["resolution"][:40]
+    'control at the resolution of the cells: '
     """
     ds = _measure(
         {"action_set": make_env},
@@ -582,6 +1034,7 @@ def measure_control(
         method=method,
         categorical=categorical,
         k=k,
+        check_resolution=check_resolution,
     )
     return ds.isel(action_set=0, drop=True)
 
@@ -604,9 +1057,10 @@ def rank_action_sets(
     rng=None,
     progress=True,
     store=None,
-    method="cells",
+    method="auto",
     categorical=None,
     k=3,
+    check_resolution=True,
 ) -> xr.Dataset:
     """Rank action sets by their expected control information, with error bars.
 
@@ -630,8 +1084,16 @@ def rank_action_sets(
     TypeError, ValueError
         As :func:`measure_control`; ``envs`` not a non-empty dict of callables.
 
+    Warns
+    -----
+    ResolutionWarning
+        A cell estimate, or the order of the action sets, that changes with the resolution
+        (``check_resolution``).
+
     Notes
     -----
+    {methods}
+
     All runs of all action sets are units of one map, so they share the executor. With the
     same ``rng``, ``rank_action_sets({{"a": f}}, ...)`` equals ``measure_control(f, ...)``.
     ``probability_beats`` is the Mann-Whitney probability, a descriptive summary of how
@@ -672,6 +1134,7 @@ def rank_action_sets(
         method=method,
         categorical=categorical,
         k=k,
+        check_resolution=check_resolution,
     )
     from scipy.stats import rankdata
 
@@ -689,9 +1152,12 @@ def rank_action_sets(
     return ds
 
 
-measure_control.__doc__ = measure_control.__doc__.replace("{shared}", _SHARED_DOC.strip("\n")[4:])
+measure_control.__doc__ = measure_control.__doc__.replace(
+    "{shared}", _SHARED_DOC.strip("\n")[4:]
+).replace("{methods}", _METHODS_DOC.strip("\n")[4:])
 rank_action_sets.__doc__ = (
     rank_action_sets.__doc__.replace("{shared}", _SHARED_DOC.strip("\n")[4:])
+    .replace("{methods}", _METHODS_DOC.strip("\n")[4:])
     .replace("{{", "{")
     .replace("}}", "}")
 )

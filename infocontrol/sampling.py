@@ -53,6 +53,63 @@ class Transitions:
         """Number of episodes begun (the last one may be unfinished)."""
         return int(self.episodes[-1]) + 1 if len(self) else 0
 
+    def exact_labels(self) -> tuple[np.ndarray, np.ndarray]:
+        """Integer state labels of the observations, one label per distinct observation.
+
+        For discrete observations (a ``Discrete`` or ``MultiDiscrete`` space, or a grid world
+        whose Box observations repeat), these are the states themselves: no tessellation and
+        no ``n_cells`` to choose. They go straight into :func:`infocontrol.control_information`.
+
+        Returns
+        -------
+        states, next_states : ndarray of shape (n_transitions,), int64
+            Labels of ``observations`` and ``next_observations``, on one scale.
+
+        Notes
+        -----
+        The rule: a single column of whole numbers in [0, 2**62) (a ``Discrete`` space's
+        observations, with ``start`` 0) is its own label, so that label ``s`` is the
+        environment's state ``s``. Otherwise (several columns, negative or fractional values)
+        the label of a row is its index among the distinct rows of ``observations`` and
+        ``next_observations`` together, in lexicographic order (0.0 and -0.0 are one value).
+        Cost O(N log N) for N transitions; memory O(N x n_features).
+
+        Examples
+        --------
+        >>> import gymnasium as gym
+        >>> import infocontrol as ic
+        >>> tr = ic.random_walk(gym.make("FrozenLake-v1"), 200, rng=0)
+        >>> s, s_next = tr.exact_labels()    # FrozenLake's 16 cells, as they are
+        >>> s.dtype.name, bool(s.max() < 16), bool((s[1:] == s_next[:-1]).mean() > 0.5)
+        ('int64', True, True)
+        """
+        return _exact_labels(self.observations, self.next_observations)
+
+
+def _exact_labels(observations, next_observations) -> tuple[np.ndarray, np.ndarray]:
+    """Integer labels of two arrays of observation rows (see :meth:`Transitions.exact_labels`)."""
+    obs = np.asarray(observations, dtype=np.float64)
+    nxt = np.asarray(next_observations, dtype=np.float64)
+    n = obs.shape[0]
+    rows = np.vstack([obs.reshape(n, -1), nxt.reshape(nxt.shape[0], -1)]) + 0.0  # -0.0 -> 0.0
+    if rows.shape[1] == 1:
+        column = rows[:, 0]
+        if column.size and column.min() >= 0 and column.max() < 2.0**62:
+            if np.all(column == np.floor(column)):
+                labels = column.astype(np.int64)
+                return np.ascontiguousarray(labels[:n]), np.ascontiguousarray(labels[n:])
+    codes = np.unique(rows, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
+    return np.ascontiguousarray(codes[:n]), np.ascontiguousarray(codes[n:])
+
+
+def _n_distinct_rows(rows: np.ndarray) -> int:
+    """Number of distinct rows of a 2-D float array (0.0 and -0.0 are one value)."""
+    rows = np.ascontiguousarray(np.asarray(rows, dtype=np.float64) + 0.0)
+    if rows.shape[0] == 0:
+        return 0
+    view = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1])))
+    return int(np.unique(view).size)
+
 
 def _discrete_size(env) -> tuple[int, int]:
     from gymnasium.spaces import Discrete
@@ -150,7 +207,8 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     -------
     Transitions
         ``observations``, ``actions``, ``next_observations``, ``terminated``, ``truncated``,
-        plus ``rewards`` and ``episodes``.
+        plus ``rewards`` and ``episodes``; :meth:`Transitions.exact_labels` gives integer
+        state labels for discrete observations (``Discrete``: the states themselves).
 
     Raises
     ------
@@ -178,6 +236,15 @@ def random_walk(env, n_transitions, *, policy=None, rng=None, progress=False) ->
     ((500, 4), 'int64', 500)
     >>> bool(tr.terminated.any())
     True
+
+    Discrete observations are labelled exactly, ready for :func:`infocontrol.control_information`:
+
+    >>> import numpy as np
+    >>> taxi = ic.random_walk(gym.make("Taxi-v4"), 2000, rng=0)
+    >>> s, s_next = taxi.exact_labels()
+    >>> ci = ic.control_information(s, taxi.actions, s_next)
+    >>> bool(0 < ci.expected < np.log(6)), ci.n_states_visited <= 500
+    (True, True)
     """
     n = check_int(n_transitions, "n_transitions", low=1)
     n_actions, start = _discrete_size(env)

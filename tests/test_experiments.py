@@ -20,6 +20,9 @@ def make_mdp(controllable=True, seed=3):
 
 
 def small_ranking(executor, **kw):
+    # Cells on purpose (the positions would otherwise be labelled exactly): the machinery under
+    # test is the tessellation's, per run and shared.
+    kw.setdefault("method", "cells")
     envs = {
         "good": lambda: make_mdp(True),
         "dull": functools.partial(make_mdp, False),
@@ -53,6 +56,7 @@ def test_measure_control_converges_to_the_exact_expected_mi(state_weights):
         lambda: make_mdp(seed=env_seed),
         n_transitions=30_000,
         n_cells=N_STATES,
+        method="cells",  # the default would label the 6 positions exactly (test_own_environment)
         n_runs=2,
         state_weights=state_weights,
         executor="serial",
@@ -168,6 +172,7 @@ def test_store_makes_a_rerun_skip_finished_runs(tmp_path):
     kw = dict(
         n_transitions=800,
         n_cells=N_STATES,
+        method="cells",  # "auto" makes one more environment, for its pilot walk
         n_runs=3,
         executor="serial",
         rng=9,
@@ -212,8 +217,6 @@ def test_bad_input_is_named():
         ic.rank_action_sets({"x": make_mdp()}, **kw)
     with pytest.raises(ValueError, match="'tessellation'"):
         ic.measure_control(make_mdp, tessellation="global", **kw)
-    with pytest.raises(ValueError, match="'n_cells' parameter of VoronoiDiscretizer.*distinct"):
-        ic.measure_control(make_mdp, **dict(kw, n_cells=N_STATES + 4))
     with pytest.raises(TypeError, match="Discrete"):
         ic.measure_control(lambda: gym.make("Pendulum-v1"), **kw)
     with pytest.raises(ValueError, match="'n_runs' parameter of measure_control"):
