@@ -87,6 +87,26 @@ def check_option(value, name: str, options, *, owner: str | None = None):
     return value
 
 
+def check_not_masked(x, name: str, *, owner: str | None = None):
+    """Return ``x`` unless it is a numpy masked array with masked entries; then raise.
+
+    ``np.asarray`` drops a mask silently, so every conversion below calls this first (a
+    wrapper that converts with ``np.asarray`` itself must call it before). A masked array
+    with no masked entry holds only valid values and passes.
+    """
+    if isinstance(x, np.ma.MaskedArray):
+        mask = np.ma.getmaskarray(x)
+        if mask.any():
+            raise ValueError(
+                f"The '{name}' parameter{_owner(owner)} must be an array without masked entries "
+                "(numpy masked arrays are not applied: the masked values would be counted). Got "
+                f"a masked array with {int(mask.sum())} of {mask.size} entries masked instead. "
+                "Pass only the valid samples, the same ones in every array, e.g. "
+                "keep = ~np.ma.getmaskarray(x), then x.data[keep]."
+            )
+    return x
+
+
 def check_labels(x, name: str, *, allow_empty: bool = False) -> np.ndarray:
     """Return integer labels as a contiguous 1-D int64 array.
 
@@ -94,6 +114,7 @@ def check_labels(x, name: str, *, allow_empty: bool = False) -> np.ndarray:
     Rejects NaN/inf, non-whole floats, negative labels, non-1-D input and (unless allowed) empty
     input, always naming ``name``.
     """
+    check_not_masked(x, name)
     arr = np.asarray(x)
     if arr.ndim != 1:
         raise ValueError(f"'{name}' must be a 1-D array of integer labels; got shape {arr.shape}.")
@@ -132,6 +153,7 @@ def check_same_length(**arrays) -> int:
 
 def check_finite_2d(X, name: str) -> np.ndarray:
     """Return ``X`` as a C-contiguous float64 2-D array; reject NaN/inf and empty input."""
+    check_not_masked(X, name)
     arr = np.asarray(X, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[:, None]
@@ -153,6 +175,7 @@ def check_counts(counts, name: str = "counts") -> np.ndarray:
     Accepts integer arrays and floats that hold whole numbers. Rejects NaN/inf, negative or
     non-integer counts, non-1-D input, empty input and an all-zero histogram, naming ``name``.
     """
+    check_not_masked(counts, name)
     arr = np.asarray(counts)
     if arr.ndim != 1:
         raise ValueError(f"'{name}' must be a 1-D array of counts; got shape {arr.shape}.")
@@ -225,6 +248,7 @@ def check_option_or_none(value, name: str, options, *, owner: str | None = None)
 
 def check_channel(P, name: str = "P", *, atol: float = 1e-9) -> np.ndarray:
     """Return a channel matrix P[x, y] = p(y | x) as C-contiguous float64; rows must sum to 1."""
+    check_not_masked(P, name)
     arr = np.asarray(P)
     if arr.dtype == bool or not (
         np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
