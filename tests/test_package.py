@@ -1,5 +1,6 @@
 """The package's promises that no single module owns."""
 
+import re
 import subprocess
 import sys
 import tomllib
@@ -84,6 +85,17 @@ def test_license_is_an_spdx_expression_with_its_file():
 def test_all_names_exist():
     for name in infocontrol.__all__:
         assert hasattr(infocontrol, name), name
+
+
+def test_citation_and_changelog_name_the_declared_version():
+    root = Path(__file__).resolve().parents[1]
+    declared = tomllib.loads((root / "pyproject.toml").read_text())["project"]["version"]
+    citation = (root / "CITATION.cff").read_text()
+    assert re.search(r"^cff-version: 1\.2\.0$", citation, flags=re.M)
+    # CITATION.cff cannot read pyproject: this keeps its copy of the version in step.
+    assert re.search(r"^version: (\S+)$", citation, flags=re.M).group(1) == declared
+    assert "doi: 10.1007/978-3-319-68600-4_9" in citation  # the reference paper
+    assert f"## [{declared}]" in (root / "CHANGELOG.md").read_text()
 
 
 def test_spawned_seeds_are_reproducible_and_distinct():
