@@ -87,6 +87,7 @@ from infocontrol.baselines import (  # noqa: E402
     imitation,
     random_policy_return,
 )
+from infocontrol.predictors import PREDICTORS, compare_predictors  # noqa: E402
 from infocontrol.reach import (  # noqa: E402
     REACH_METHODS,
     ReachControlInformation,
@@ -94,10 +95,12 @@ from infocontrol.reach import (  # noqa: E402
 )
 
 __all__ += [
+    "PREDICTORS",
     "REACH_METHODS",
     "Imitation",
     "RandomPolicyReturn",
     "ReachControlInformation",
+    "compare_predictors",
     "imitation",
     "random_policy_return",
     "reach_control_information",
