@@ -103,14 +103,19 @@ def _deepcopy(env, owner: str):
 def _reseed(env, gen: np.random.Generator) -> None:
     """Give every numpy Generator held by the environment or one of its wrappers a fresh stream.
 
-    A deep copy also copies the generators' states, so without this every rollout of a
-    stochastic environment from the same copy would draw the same noise."""
+    A copy also copies the generators' states, so without this every rollout of a stochastic
+    environment from the same snapshot would draw the same noise. A layer that keeps numbers
+    already drawn (a buffer) can define ``reseed_noise(generator)``, called after its
+    generators are replaced, to discard them."""
     seen = set()
     while env is not None and id(env) not in seen:
         seen.add(id(env))
         for name, value in list(vars(env).items()):
             if isinstance(value, np.random.Generator):
                 setattr(env, name, np.random.Generator(np.random.PCG64(int(gen.integers(2**63)))))
+        hook = getattr(type(env), "reseed_noise", None)
+        if callable(hook):
+            hook(env, gen)
         env = getattr(env, "env", None)
 
 
@@ -334,7 +339,9 @@ def reach_control_information(
         Copies of it taken mid-episode (by pickle, else ``copy.deepcopy``) must continue the
         episode independently, with the same state; numpy Generators it or its wrappers hold
         as attributes (its ``np_random``, the noise of :class:`infocontrol.DiscreteActionSet`)
-        are reseeded in every copy, so repeated rollouts draw independent noise.
+        are reseeded in every copy, so repeated rollouts draw independent noise; a layer that
+        buffers numbers already drawn must define ``reseed_noise(generator)`` to discard them
+        (else its noise repeats across copies and it is taken for deterministic).
     horizon : int >= 1
         Length n of the action sequences. ``horizon=1`` is the paper's M at this resolution.
     resolution : float > 0, optional

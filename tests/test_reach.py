@@ -254,3 +254,29 @@ def test_bad_environments_are_explained():
 
     with pytest.raises(TypeError, match="neither by pickle nor with copy.deepcopy"):
         ic.reach_control_information(lambda: Uncopyable(3, "4"), horizon=1, n_starts=2)
+
+
+class BufferedNoise(LinearSystem):
+    """Draws its noise from a buffer filled from np_random (as the mediated world does)."""
+
+    def reset(self, *, seed=None, options=None):
+        out = super().reset(seed=seed)
+        self.buffer = list(self.np_random.standard_normal(64))
+        return out
+
+    def step(self, a):
+        if not self.buffer:
+            self.buffer = list(self.np_random.standard_normal(64))
+        self.x = self.x + self.step_size * self.gains[a] + 0.05 * self.buffer.pop()
+        return self.x.copy(), 0.0, False, False, {}
+
+
+class BufferedNoiseWithHook(BufferedNoise):
+    def reseed_noise(self, generator):
+        self.buffer = list(self.np_random.standard_normal(64))
+
+
+def test_a_buffer_of_noise_needs_the_reseed_hook():
+    kw = dict(horizon=1, resolution=0.1, n_starts=4, rng=9)
+    assert ic.reach_control_information(BufferedNoise, **kw).n_repeats == 1  # looks deterministic
+    assert ic.reach_control_information(BufferedNoiseWithHook, **kw).n_repeats > 1
