@@ -1,7 +1,7 @@
 """Look at the built documentation in a real browser: headless Chromium, driven by Playwright.
 
-Serves ``docs/_build/html`` on a loopback port, loads the index, one API page and one gallery page,
-and fails (exit 1) on a console error, an uncaught page error, a request that failed or was
+Serves ``docs/_build/html`` on a loopback port, loads the index, one API page, one gallery page and
+the page with the paper's equations (which MathJax must typeset), and fails (exit 1) on a console error, an uncaught page error, a request that failed or was
 answered with an error status, a request for anything off this machine (the site must work
 offline), or an image that did not load. Saves a full-page screenshot of each page to
 ``docs/_build/screenshots/``.
@@ -34,7 +34,11 @@ PAGES = {
     "index": "index.html",
     "api": "api/generated/infocontrol.control_information.html",
     "gallery": "generated_gallery/plot_rank_gridworld.html",
+    # The equations: MathJax is served by the site itself and must typeset them offline.
+    "equations": "guide/control_information.html",
 }
+# Pages whose equations must have been typeset (MathJax replaces each with an mjx-container).
+TYPESET = {"equations"}
 # The flags that work in this sandbox: no GPU, no network services of Chrome's own.
 FLAGS = [
     "--headless",
@@ -103,6 +107,8 @@ def check_page(context, base: str, name: str, path: str) -> list[str]:
         problems.append(f"could not load {path}")
     page.wait_for_timeout(500)  # MathJax and the theme's scripts finish their work
     problems += [f"image did not load: {src}" for src in page.evaluate(BROKEN_IMAGES)]
+    if name in TYPESET and not page.evaluate("document.querySelectorAll('mjx-container').length"):
+        problems.append("no equation was typeset (MathJax did not run)")
     SHOTS.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(SHOTS / f"{name}.png"), full_page=True)
     title = page.title()

@@ -1,10 +1,12 @@
-"""The READMEs say only what works: every Python snippet runs, every command's arguments parse.
+"""The READMEs and the user guide say only what works: every snippet runs, every command parses.
 
-A newcomer copies from README.md and paper/README.md after ``make reproduce``. Each ```python
-block runs as written in a fresh interpreter (from an empty working directory, with only the
-installed package), and each ``.venv/bin/python SCRIPT ARGS`` command is run (in this
-process) with ``--help`` appended: argparse reads the arguments in order, so the command exits 2
-on any argument it does not accept before it reaches ``--help``, and 0 without doing any work.
+A newcomer copies from README.md, paper/README.md and the documentation's pages (docs/**/*.md,
+the user guide) after ``make reproduce``. Each ```python block runs as written in a fresh
+interpreter (from an empty working directory, with only the installed package), and each
+``.venv/bin/python SCRIPT ARGS`` command is run (in this process) with ``--help`` appended:
+argparse reads the arguments in order, so the command exits 2 on any argument it does not accept
+before it reaches ``--help``, and 0 without doing any work. (The gallery's examples, docs/gallery/,
+run when ``make docs`` builds the site.)
 """
 
 from __future__ import annotations
@@ -20,7 +22,12 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = [ROOT / "README.md", ROOT / "paper" / "README.md"]
+# The user guide's pages, not what the build generates (docs/_build, the API pages).
+GUIDE = sorted(
+    p for p in (ROOT / "docs").rglob("*.md") if not p.relative_to(ROOT / "docs").parts[0]
+    in ("_build", "api", "generated_gallery")
+)
+DOCS = [ROOT / "README.md", ROOT / "paper" / "README.md", *GUIDE]
 COMMAND = re.compile(r"\.venv/bin/python (?!-)[^`\n#]+")
 
 
@@ -57,6 +64,16 @@ def test_the_readmes_have_snippets_and_commands():
     # The extraction itself must find what the READMEs show, or the tests below check nothing.
     assert len(_snippets()) >= 5
     assert len(_commands()) >= 10
+
+
+def test_the_user_guide_is_checked_too():
+    # The guide's pages are found, and their snippets and commands are among those checked.
+    names = {p.relative_to(ROOT).as_posix() for p in GUIDE}
+    assert {"docs/guide/own_environment.md", "docs/guide/studies.md"} <= names
+    ids = [param.id for param in _snippets()]
+    assert sum(i.startswith("docs/guide/") for i in ids) >= 5, ids
+    guide_text = "".join(p.read_text() for p in GUIDE)
+    assert any(str(param.values[0]) in guide_text for param in _commands())
 
 
 @pytest.mark.slow

@@ -308,7 +308,8 @@ def test_study_md_shows_the_tables_make_study_computes_from_the_committed_result
 
 
 def test_the_prose_reports_the_committed_analysis():
-    """The figures quoted in README.md and STUDY.md's status are those of analysis.nc."""
+    """The figures quoted in the user guide's page on the study, and in STUDY.md's status, are
+    those of analysis.nc."""
     a = xr.load_dataset(COMMITTED / "analysis.nc")
 
     def f(x):
@@ -321,7 +322,7 @@ def test_the_prose_reports_the_committed_analysis():
     rhos = {d: a.spearman.sel(domain=d, predictor=p).item() for d, p in primary.items()}
     p_mediated = a.p_two_sided.sel(domain="mediated", predictor="knn").item()
     status = (ROOT / "paper" / "STUDY.md").read_text().split("## Question")[0]
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "guide" / "validation_study.md").read_text()
     for text in (status, readme):
         assert f"{f(pooled)} [" in text and f"p = {p_pooled:.2f}" in text
         assert f"{f(rhos['mediated'])}" in text and f"p = {p_mediated:.4f}" in text
