@@ -403,15 +403,22 @@ def reach_control_information(
     constant along the walk). Given the rollouts mu_(a, r) (r = 1..R repeats), p(y | a) is the
     mixture of their R Gaussians and p(y) that of all of them, so M_n(s) = E[log p(Y | A) /
     p(Y)]: ``"monte_carlo"`` averages it over ``n_monte_carlo`` draws (unbiased for the
-    rollouts' mixture; bounded by log of the number of sequences draw by draw). The pairwise
-    bounds are exact for well separated or coincident effects but far apart in between;
-    measured on a linear system (``tests/test_reach.py``), the midpoint errs by up to ~10%
-    where Monte Carlo with 1024 draws errs by < 1%: hence ``"auto"`` is Monte Carlo.
+    rollouts' mixture; bounded by log of the number of sequences draw by draw; the draws are
+    stratified over the rollouts). The pairwise bounds are tight for well separated or
+    coincident effects but far apart in between. Measured on a one-dimensional linear system
+    at resolutions 0.01-0.3 and horizons 1 and 3 (``python benchmarks/bench_predictors.py
+    --accuracy``: 8 starts, truth by 10^6 draws of the exact densities), the midpoint errs by
+    up to +27% (+9 to +27% from resolution 0.03 on), Monte Carlo by at most 1.2% where M_n >=
+    0.1 nats and 3.9% at M_n = 0.045: hence ``"auto"`` is Monte Carlo.
 
     M_n <= n log |A|, and, by data processing, a coarser resolution or noisier dynamics never
     add control (in expectation). Each start's value is the information of its rollouts: with
-    drawn sequences or few repeats it is an estimate (repeats: R Gaussians stand in for
-    p(y | a); labels: the plug-in bias). Cost: n_starts x n_sequences x n_repeats deep copies
+    drawn sequences or few repeats it is an estimate. With stochastic dynamics the R rollouts'
+    Gaussians stand in for p(y | a): a lumpier conditional than the truth, which biases M_n
+    upward when the dynamics' spread exceeds the resolution; raise ``n_repeats`` until M_n
+    stops falling (``tests/test_reach.py``: within 2% of the truth at 48 repeats for noise
+    0.02 per step, resolution 0.1). Labels: the plug-in bias, ~(K - 1) / (2R) per sequence for
+    K outcomes (``estimator="miller_madow"`` corrects most of it). Cost: n_starts x n_sequences x n_repeats deep copies
     and n steps each, plus O(n_monte_carlo x n_sequences x n_repeats x n_features) per start.
 
     References
