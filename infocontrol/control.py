@@ -65,7 +65,8 @@ class ControlInformation:
         n_samples / n_states_visited.
     mean_samples_per_state_action : float
         n_samples / (number of visited (state, action) pairs). Below ~5 the plug-in conditional
-        entropy is near 0 and the plug-in MI is mostly next-state spread (see the README).
+        entropy is near 0 and the plug-in MI is mostly next-state spread (see
+        docs/guide/estimators.md).
     estimator : str
         Entropy estimator used.
     correction : str
@@ -477,7 +478,7 @@ def control_information(
 
     Bias and which combination to use (measured on synthetic MDPs with known p(s'|s, a), 17
     actions, 3-8 next states per (state, action); ``examples/estimator_regimes.py`` prints the
-    tables of the README):
+    tables of the user guide, docs/guide/estimators.md):
 
     - The plug-in M_s is biased **upward**: H_s(S'|A) is underestimated by about
       sum_a (R_sa - 1) / (2 n_s), more than H_s(S') is. At 200 samples per state (~12 per pair)

@@ -115,7 +115,8 @@ def entropy(counts, *, estimator="plugin", alphabet_size=None, base=None) -> flo
     Every estimator is exact to a few ulps (of ln N) for totals up to 2**53, tested at 2**40
     and 2**52 against 50-digit references. Cost is O(K-hat) for all but ``nsb``, which is
     O(~550 x number of distinct count values).
-    Which estimator removes the most bias depends on N/K: see the README's table.
+    Which estimator removes the most bias depends on N/K: see the user guide's tables
+    (docs/guide/estimators.md).
 
     References
     ----------

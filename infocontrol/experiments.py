@@ -835,7 +835,7 @@ _SHARED_DOC = """
         Independent runs per action set.
     estimator : str, default="grassberger"
         Entropy estimator, passed to :func:`infocontrol.control_information`. Grassberger by
-        default: on the README's synthetic MDPs (17 actions) it is the closest at 20 and 50
+        default: on the user guide's synthetic MDPs (17 actions) it is the closest at 20 and 50
         samples per state (-0.7% and -0.9%, or -12.6% and -4.4% with near-deterministic
         actions, where the plug-in is +27.9%, +25.7% or +2.9%, +7.5%) and within 1.4% from 200
         per state on, at the plug-in's cost and without randomness. Pass ``"plugin"`` for the

@@ -228,8 +228,8 @@ def knn_control_information(
     joint sample is a thin sheet around the diagonal; a neighbour ball of the 2d-dimensional
     joint is then much wider than the sheet, covers the displacements of several actions and
     cannot tell them apart (``examples/knn_regimes.py --part forms`` measures it: see the
-    README). Each block is standardized on its own, so the displacement, not the spread of the
-    states, sets its scale.
+    user guide, docs/guide/cells_knn.md). Each block is standardized on its own, so the
+    displacement, not the spread of the states, sets its scale.
 
     **The estimator** (Frenzel & Pompe 2007; Kraskov et al. 2004 with a discrete variable as
     in Ross 2014). For sample i, eps_i is the max-norm distance to its k-th nearest neighbour
@@ -266,7 +266,7 @@ def knn_control_information(
     neighbour balls; it grows with the dimension (2 d continuous dimensions for d continuous
     state columns) and with k, and shrinks with n. It is negative when the displacements of
     different actions are close compared with the balls, as in 6-D states (12 dimensions) at
-    2*10^4 samples; the README's tables (``examples/knn_regimes.py``) give the errors.
+    2*10^4 samples; the user guide's tables (``examples/knn_regimes.py``) give the errors.
     Deterministic transitions (no noise) make the densities singular: M is then the discrete
     entropy of the distinguishable actions and the estimate is only as good as the jitter
     scale allows. Autocorrelated samples (a trajectory) are treated as independent.
@@ -290,7 +290,7 @@ def knn_control_information(
     totals; the joint count checks the displacements of the points found inside it, since the
     joint ball lies in that projection's cylinder). Memory linear in n.
     ``benchmarks/bench_knn.py`` times 2*10^5 samples of 6 continuous + 5 categorical columns
-    (README). ``n_bootstrap`` replicates cost half an estimate each.
+    (docs/guide/performance.md). ``n_bootstrap`` replicates cost half an estimate each.
 
     References
     ----------
