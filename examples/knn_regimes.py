@@ -11,7 +11,7 @@ Three parts:
    at N = 2*10^4 and 2*10^5, on six systems, among them the paper-like 11-D one.
 2. ranking: six cheaper systems with distinct M; over 20 seeds at N = 2*10^5, the fraction of the
    15 pairs that each estimator orders like the truth (kNN with k = 3, the default; cells with
-   grassberger, the README's choice at 20 samples per cell, and the paper's plug-in). Both
+   grassberger, the user guide's choice at 20 samples per cell, and the paper's plug-in). Both
    estimators and k were fixed before the first ranking result.
 
 3. forms (why this estimator): on a 2-D and a 4-D system, 8 seeds at N = 2*10^4, Ross's

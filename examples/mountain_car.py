@@ -10,8 +10,8 @@ This script
 1. runs ``run_learning`` (the learning-curve protocol) for several runs at lambda 0.9,
    alpha 0.5/8, and reports the mean episode length over the first 50 learning episodes;
 2. sweeps alpha for a few lambdas (first 50 episodes each), as in S&B's Fig. 12.10;
-3. writes a three-panel figure (default examples/figures/mountain_car.png, the README's; a
-   ``--quick`` run writes results/mountain_car_quick.png instead, never the README's figure).
+3. writes a three-panel figure (default examples/figures/mountain_car.png, the user guide's; a
+   ``--quick`` run writes results/mountain_car_quick.png instead, never the guide's figure).
 
 Run:  python examples/mountain_car.py            (about 1-2 minutes on 2 cores)
       python examples/mountain_car.py --quick    (seconds; a smoke test)
@@ -32,7 +32,7 @@ from infocontrol.learning import QLambda, TileCoding, run_learning
 # S&B's tile-coding box for Mountain Car: position in [-1.2, 0.5], velocity in [-0.07, 0.07].
 LOW, HIGH = [-1.2, -0.07], [0.5, 0.07]
 SB_RANGE = (180.0, 230.0)  # S&B Fig. 12.10, steps per episode over the first 50 episodes
-# A smoke test's near-empty figure must not replace the README's (results/ is not committed):
+# A smoke test's near-empty figure must not replace the guide's (results/ is not committed):
 # the checkout's results/, or the current directory's when the script runs outside a checkout.
 ROOT = Path(__file__).resolve().parents[1]
 QUICK_OUT = (
