@@ -1,9 +1,10 @@
 """Look at the built documentation in a real browser: headless Chromium, driven by Playwright.
 
 Serves ``docs/_build/html`` on a loopback port, loads the index, one API page, one gallery page and
-the page with the paper's equations (which MathJax must typeset), and fails (exit 1) on a console error, an uncaught page error, a request that failed or was
-answered with an error status, a request for anything off this machine (the site must work
-offline), or an image that did not load. Saves a full-page screenshot of each page to
+the page with the paper's equations (which MathJax must typeset), and fails (exit 1) on a console
+error, an uncaught page error, a request that failed or was answered with an error status, a
+request for anything off this machine (the site must work offline), or an image that did not
+load. Saves a full-page screenshot of each page to
 ``docs/_build/screenshots/``.
 
 Usage (after ``make docs``)::

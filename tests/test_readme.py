@@ -23,9 +23,10 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # The user guide's pages, not what the build generates (docs/_build, the API pages).
+_GENERATED = ("_build", "api", "generated_gallery")
 GUIDE = sorted(
-    p for p in (ROOT / "docs").rglob("*.md") if not p.relative_to(ROOT / "docs").parts[0]
-    in ("_build", "api", "generated_gallery")
+    p for p in (ROOT / "docs").rglob("*.md")
+    if p.relative_to(ROOT / "docs").parts[0] not in _GENERATED
 )
 DOCS = [ROOT / "README.md", ROOT / "paper" / "README.md", *GUIDE]
 COMMAND = re.compile(r"\.venv/bin/python (?!-)[^`\n#]+")

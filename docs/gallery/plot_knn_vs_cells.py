@@ -43,4 +43,4 @@ fig.tight_layout()
 # %%
 # The cell estimate moves with the number of cells, the kNN estimate does not depend on one:
 print(f"exact {truth:.3f} +- {truth_se:.3f}, kNN {knn:.3f}, cells " +
-      ", ".join(f"{n}: {m:.3f}" for n, m in zip(cells, by_cells)))
+      ", ".join(f"{n}: {m:.3f}" for n, m in zip(cells, by_cells, strict=True)))

@@ -20,7 +20,8 @@ for _ in range(4):
 after = env.render()
 
 fig, axes = plt.subplots(1, 2, figsize=(8, 4))
-for ax, picture, title in zip(axes, (start, after), ("reset(seed=3)", "after 4 x step(1)")):
+titles = ("reset(seed=3)", "after 4 x step(1)")
+for ax, picture, title in zip(axes, (start, after), titles, strict=True):
     ax.imshow(picture)
     ax.set_title(title)
     ax.set_axis_off()
