@@ -34,6 +34,7 @@ import importlib.util
 import json
 import math
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -49,6 +50,7 @@ from domains.mediated import FRAMES, SCENARIOS, WORLDS, table1  # noqa: E402
 from domains.mediated.units import REPRESENTATION_IDS, parse_estimate, run_unit  # noqa: E402
 from infocontrol import study  # noqa: E402
 from infocontrol._validation import check_float, check_int  # noqa: E402
+from infocontrol.results import atomic_write  # noqa: E402
 
 # --------------------------------------------------------------------------------------------
 # Configuration: every field is a command-line option; --scale picks a preset of them all.
@@ -100,7 +102,7 @@ class Config:
         "plugin+shuffle",
     )
     """M estimates, 'estimator[+correction]'; the first one is the paper's and ranks Table 1.
-    Grassberger (+ extrapolation) is the README's advice at ~20 samples per state; the shuffle
+    Grassberger (+ extrapolation) is the user guide's advice at ~20 samples per state; the shuffle
     correction tests for any control at all and overcorrects when there is some. 'knn' adds
     ic.knn_control_information (k=3, no cells) for new runs: it is not in the defaults, whose
     unit keys the committed results are stored under."""
@@ -343,6 +345,21 @@ def build_units(cfg: Config) -> list[dict]:
     return mi + study.grid("learn", axes, **fixed, **{k: sci[k] for k in LEARN_KEYS})
 
 
+def warm_up(cfg: Config) -> None:
+    """Run one tiny unit of each kind the grid computes, storing nothing: numba compiles every
+    kernel the units call (or loads it from its disk cache) before the progress bar starts."""
+    tiny = dataclasses.replace(
+        cfg, frames=cfg.frames[:1], scenarios=cfg.scenarios[:1], mi_runs=1, learn_runs=1,
+        mi_transitions=200, mi_cells=min(cfg.mi_cells, 10), learn_steps=50, n_checkpoints=1,
+        eval_episodes=1, rbf_centers=min(cfg.rbf_centers, 5),
+    )  # fmt: skip
+    with warnings.catch_warnings():  # about the tiny samples, whose numbers are discarded
+        warnings.simplefilter("ignore")
+        for unit in build_units(tiny):  # one MI unit, one learning unit per representation
+            if not cfg.only or (unit["kind"] == "learn") == (cfg.only == "learn"):
+                run_unit(unit)
+
+
 def assemble(cfg: Config, units: list[dict], results: list):
     """Finished units -> the MI and the learning dataset of the whole grid."""
     attrs = {
@@ -390,10 +407,35 @@ def run(cfg: Config, *, command: str = "") -> dict:
             raise SystemExit(str(exc)) from exc
 
     units = build_units(cfg)
+
+    def write_outputs(res) -> dict:
+        # Inside the run's runs.jsonl record, one finishing run at a time (run_study's lock):
+        # each file appears whole or not at all, and a failure is logged as one.
+        mi, learn = assemble(cfg, units, res.results)
+        summary = table1.summarize(mi, learn, seed=cfg.seed)
+        table = table1.table1_markdown(summary, command=command)
+        out = Path(cfg.out)
+        for name, ds in (("mutual_information.nc", mi), ("learning_curves.nc", learn),
+                         ("table1.nc", summary)):  # fmt: skip
+            with atomic_write(out / name) as tmp:
+                ds.to_netcdf(tmp)
+        with atomic_write(out / "table1.md") as tmp:
+            tmp.write_text(table)
+        table1.write_figures(out, learn, summary)
+        # The world (Fig. 1) and the six frames (Fig. 2), drawn by the domain's own script.
+        import draw_domain
+
+        for name, draw in (("world.png", draw_domain.figure_world),
+                           ("frames.png", draw_domain.figure_frames)):  # fmt: skip
+            with atomic_write(out / name) as tmp:
+                draw(tmp)
+        return dict(mi=mi, learning=learn, summary=summary, table=table)
+
     res = study.run_study(
         run_unit,
         units,
         cfg.out,
+        finish=write_outputs,
         select=lambda u: not cfg.only or (u["kind"] == "learn") == (cfg.only == "learn"),
         executor=executor,
         n_jobs=cfg.jobs or None,
@@ -404,6 +446,7 @@ def run(cfg: Config, *, command: str = "") -> dict:
             scale=cfg.scale, seed=cfg.seed, only=cfg.only, executor=study.executor_name(**how)
         ),
         note=f"seed {cfg.seed}, scale {cfg.scale}",
+        warm_up=lambda: warm_up(cfg),
     )
     work = [_work(cfg, units[i], res.results[i]) for i in res.computed_indices]
     steps, compute = np.sum(work, axis=0) if work else (0.0, 0.0)
@@ -412,21 +455,7 @@ def run(cfg: Config, *, command: str = "") -> dict:
                 compute_seconds=float(compute))  # fmt: skip
     if not res.complete:
         return dict(partial=True, missing=res.missing, **done)
-    mi, learn = assemble(cfg, units, res.results)
-    summary = table1.summarize(mi, learn, seed=cfg.seed)
-    out = Path(cfg.out)
-    mi.to_netcdf(out / "mutual_information.nc")
-    learn.to_netcdf(out / "learning_curves.nc")
-    summary.to_netcdf(out / "table1.nc")
-    table = table1.table1_markdown(summary, command=command)
-    (out / "table1.md").write_text(table)
-    table1.write_figures(out, learn, summary)
-    # The world (Fig. 1) and the six frames (Fig. 2), drawn by the domain's own script.
-    import draw_domain
-
-    draw_domain.figure_world(out / "world.png")
-    draw_domain.figure_frames(out / "frames.png")
-    return dict(partial=False, mi=mi, learning=learn, summary=summary, table=table, **done)
+    return dict(partial=False, **res.outputs, **done)
 
 
 def _require_draw_domain() -> None:
@@ -458,6 +487,27 @@ def parse_args(argv=None) -> Config:
 
 
 def main(argv=None) -> int:
+    """Run the command line; return the exit code.
+
+    0: done (or, with ``--only``, that part done); 1: a unit or an output could not be written
+    (the message names the cause and where a computed unit is kept); 2: a usage error; 130:
+    interrupted (SIGINT); 143: terminated (SIGTERM, 128 + 15). SIGTERM is handled from the
+    first line to the last, as Ctrl-C is: while stored units are verified on resume, while a
+    Dask cluster starts, while units run and while the outputs are written, it ends in a
+    ``runs.jsonl`` line saying ``terminated (SIGTERM)``.
+    """
+    from infocontrol._longrun import raise_on_sigterm
+
+    try:
+        with raise_on_sigterm():
+            return _main(argv)
+    except KeyboardInterrupt as exc:  # before or after the run (parsing, printing the table)
+        sigterm = "SIGTERM" in str(exc)
+        print("terminated (SIGTERM)" if sigterm else "interrupted", file=sys.stderr)
+        return 143 if sigterm else 130
+
+
+def _main(argv=None) -> int:
     from infocontrol.results import StoreWriteError
 
     cfg = parse_args(argv)

@@ -32,8 +32,9 @@ import json
 import math
 import sys
 import time
-from contextlib import ExitStack
+import warnings
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,7 @@ import infocontrol as ic  # noqa: E402
 from infocontrol import study  # noqa: E402
 from infocontrol._validation import check_int  # noqa: E402
 from infocontrol.learning import RBF, FixedSparse, QLambda, TileCoding, run_learning  # noqa: E402
+from infocontrol.results import atomic_write  # noqa: E402
 
 # The pre-registered protocol is part of the source checkout, not of the installed package.
 PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
@@ -320,6 +322,18 @@ def build_units(protocol: dict, scale: Scale, domains=()) -> list[dict]:
     return sorted(units, key=lambda u: u["kind"] != "mi")  # MI first: quick to finish
 
 
+def warm_up(protocol: dict, settings: Settings) -> None:
+    """Run one tiny unit of each kind and domain the study computes, storing nothing: numba
+    compiles every kernel the units call (or loads it from its disk cache) before the bar."""
+    tiny = Scale(1, 1, 0.0, 0.0, 1, 1, 1)  # 100 learning steps
+    with warnings.catch_warnings():  # about the tiny samples, whose numbers are discarded
+        warnings.simplefilter("ignore")
+        for unit in build_units(protocol, tiny, settings.domains):
+            if not settings.only or unit["kind"] == settings.only:
+                # enough samples of every action for the kNN estimate's k neighbours
+                run_unit({**unit, "n_transitions": 2000} if unit["kind"] == "mi" else unit)
+
+
 def assemble(protocol: dict, units: list[dict], results: list) -> tuple[xr.Dataset, xr.Dataset]:
     """Predictors over (action_set, run, predictor); learning over (action_set, representation,
     run, checkpoint); both with the action set's ``domain`` as a coordinate."""
@@ -355,21 +369,29 @@ def run(scale_name: str, settings: Settings, *, protocol_path=PROTOCOL) -> dict:
     units = build_units(protocol, SCALES[scale_name], settings.domains)
     where = dict(jobs=settings.jobs or None, dask=settings.dask, dask_local=settings.dask_local)
     log = {"scale": scale_name, "only": settings.only, "executor": study.executor_name(**where)}
-    with ExitStack() as stack:
-        executor = study.make_executor(stack, **where)
-        done = study.run_study(
-            run_unit, units, out, executor=executor, n_jobs=settings.jobs or None,
-            select=(lambda u: u["kind"] == settings.only) if settings.only else None,
-            progress=settings.progress, log=log,
-        )  # fmt: skip
+
+    def write_outputs(done) -> tuple:
+        # Inside the run's runs.jsonl record, one finishing run at a time (run_study's lock);
+        # each file appears whole or not at all.
+        predictors, learning = assemble(protocol, units, done.results)
+        if not settings.domains:  # the assembled files hold the whole study, never a part of it
+            for name, ds in (("predictors.nc", predictors), ("learning.nc", learning)):
+                with atomic_write(out / name) as tmp:
+                    ds.to_netcdf(tmp)
+        return predictors, learning
+
+    # The executor is opened inside run_study: a Dask cluster's start is timed and recorded.
+    done = study.run_study(
+        run_unit, units, out, executor=partial(study.make_executor, **where),
+        n_jobs=settings.jobs or None, finish=write_outputs,
+        select=(lambda u: u["kind"] == settings.only) if settings.only else None,
+        progress=settings.progress, log=log, warm_up=lambda: warm_up(protocol, settings),
+    )  # fmt: skip
     summary = dict(units=len(units), computed=done.computed, reused=done.reused,
                    wall_time=done.wall_time, missing=done.missing, out=out)  # fmt: skip
     if not done.complete:
         return summary
-    predictors, learning = assemble(protocol, units, done.results)
-    if not settings.domains:  # the assembled files hold the whole study, never a part of it
-        predictors.to_netcdf(out / "predictors.nc")
-        learning.to_netcdf(out / "learning.nc")
+    predictors, learning = done.outputs
     return {**summary, "predictors": predictors, "learning": learning}
 
 
@@ -412,6 +434,29 @@ def parse_args(argv=None) -> tuple[str, Settings]:
 
 
 def main(argv=None) -> int:
+    """Run the command line; return the exit code.
+
+    0: done (or a part done); 1: a unit or an output could not be written (the message names
+    the cause and where a computed unit is kept); 2: a usage error; 130: interrupted (SIGINT);
+    143: terminated (SIGTERM, 128 + 15). SIGTERM is handled from the first line to the last,
+    as Ctrl-C is: while stored units are verified on resume, while a Dask cluster starts, while
+    units run and while the outputs are written, it ends in a ``runs.jsonl`` line saying
+    ``terminated (SIGTERM)``.
+    """
+    from infocontrol._longrun import raise_on_sigterm
+
+    try:
+        with raise_on_sigterm():
+            return _main(argv)
+    except KeyboardInterrupt as exc:  # before or after the run (parsing, printing)
+        sigterm = "SIGTERM" in str(exc)
+        print("terminated (SIGTERM)" if sigterm else "interrupted", file=sys.stderr)
+        return 143 if sigterm else 130
+
+
+def _main(argv=None) -> int:
+    from infocontrol.results import StoreWriteError
+
     scale, settings = parse_args(argv)
     try:
         res = run(scale, settings)
@@ -420,6 +465,9 @@ def main(argv=None) -> int:
         print(f"{'terminated (SIGTERM)' if sigterm else 'interrupted'}; finished units are kept: "
               "run the same command to resume.", file=sys.stderr)  # fmt: skip
         return 143 if sigterm else 130
+    except StoreWriteError as exc:  # a save or an output failed: the message names the cause
+        print(f"{Path(__file__).name}: error: {exc}", file=sys.stderr)
+        return 1
     did = f"{res['computed']} computed, {res['reused']} reused, {res['wall_time']:.0f} s wall"
     if res["missing"]:
         print(f"{res['units'] - res['missing']} of {res['units']} units done ({did}); "

@@ -551,15 +551,25 @@ def write_figures(out: Path, learn: xr.Dataset, summary: xr.Dataset) -> list:
     -------
     list of pathlib.Path
         The files written (PNG, 110 dpi, drawn with the Agg backend).
+
+    Raises
+    ------
+    infocontrol.results.StoreWriteError
+        A figure could not be written (each is written whole or not at all).
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from infocontrol.results import atomic_write
+
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "learning_curves.png", out / "mi_vs_rglobal.png"]
     for path, fig in zip(paths, (learning_figure(learn), control_figure(summary)), strict=True):
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        try:  # whole or not at all: a full disk leaves no half-written figure
+            with atomic_write(path) as tmp:
+                fig.savefig(tmp, dpi=110)
+        finally:
+            plt.close(fig)
     return paths
