@@ -418,8 +418,9 @@ class UnitStore:
         For units known to be what the code of digest ``code`` computes (recomputed identically
         by ``paper/verify_units.py``, or a change known to alter no result, such as a
         refactor): :class:`UnitStore` with ``code`` then reuses them. Only the sidecars are
-        rewritten (atomically), never a unit's bytes. Every unit is checked against its bytes
-        first; if any fails, nothing is written.
+        rewritten (atomically), never a unit's bytes; a sidecar that records ``code`` already
+        is left as it is (``record`` too). Every unit is checked against its bytes first; if
+        any fails, nothing is written.
 
         Parameters
         ----------
@@ -431,7 +432,7 @@ class UnitStore:
         Returns
         -------
         list of pathlib.Path
-            The sidecars whose record changed (already stamped ones are left alone).
+            The sidecars whose record changed.
 
         Raises
         ------
@@ -474,6 +475,8 @@ class UnitStore:
             reason = plain.check(config) if plain.path(config) == path else "another name"
             if reason != "ok":
                 raise DamagedUnitError(path, reason)
+            if old.get("code") == code:
+                continue  # already vouched for (its code_commit, the first known, is kept)
             new = {**old, **record, "code": code}
             if new != old:
                 updates.append((side, (json.dumps(new, sort_keys=True) + "\n").encode()))

@@ -107,7 +107,7 @@ def test_version_is_part_of_the_identity(tmp_path):
 
 
 # What the digest sees: each variant changes something a result depends on.
-HELPERS = '''
+HELPERS = """
 import functools
 SCALE = {scale}
 TABLE = ("a", "b")
@@ -121,7 +121,7 @@ def unit(u, offset={default}):
     square = lambda v: v ** {power}
     inner = [helper(v) + SCALE for v in range(3) if v in {{0, 1, {member}}}]
     return sum(inner) + square(u) + offset + len(TABLE)
-'''
+"""
 BASE = dict(scale=1, helper=2, default=0, power=2, member=2)
 
 
@@ -191,7 +191,7 @@ def test_the_digest_does_not_change_once_the_interpreter_specialises_the_code():
 
 # Rendered in two processes with different hash seeds, once run as a script (__main__, as
 # examples/validation_study.py runs) and once imported (as paper/verify_units.py imports it).
-STABLE = '''
+STABLE = """
 import sys
 import numpy as np
 WEIGHTS = np.arange(4.0)
@@ -206,7 +206,7 @@ def unit(u, *, kinds=("a", "b")):
 if __name__ == "__main__":
     from infocontrol.study import code_digest
     print(code_digest(unit, version="v1"))
-'''
+"""
 
 
 def test_the_digest_is_stable_across_processes_hash_seeds_and_module_names(tmp_path):
@@ -256,7 +256,7 @@ def test_stamp_code_vouches_for_stored_units_and_refuses_a_damaged_one(tmp_path)
     units = study.grid("bandit", {"run": range(3)}, seed=9)
     out = tmp_path / "out"
     study.run_study(fn, units, out, executor="serial", progress=False)
-    refactored = _study(tmp_path, OWN_STUDY.replace("total = 0.0", "total = 0.0 + 0.0"), "refac")
+    refactored = _study(tmp_path, OWN_STUDY.replace("total", "acc"), "refac")  # a rename
     new = code_digest(refactored.unit)
     store = UnitStore(out / "units")
     payloads = {p.name: p.read_bytes() for p in store.directory.glob("*.nc")}
@@ -349,3 +349,53 @@ def test_every_committed_unit_carries_the_digest_of_todays_code(store):
         "today's: run paper/verify_units.py on a sample, then paper/stamp_units.py"
     )
     assert all(len(r.get("code_commit", "")) == 40 for r in records)
+
+
+def test_stamp_code_keeps_the_first_commit_of_an_unchanged_digest(tmp_path):
+    store = UnitStore(tmp_path)
+    store.save({"run": 0}, xr.Dataset({"m": 1.0}))
+    assert len(store.stamp_code("a" * 32, code_commit="first")) == 1
+    assert store.stamp_code("a" * 32, code_commit="second") == []  # no churn of the sidecars
+    assert json.loads(store.digest_path({"run": 0}).read_text())["code_commit"] == "first"
+    assert len(store.stamp_code("b" * 32, code_commit="second")) == 1
+
+
+def _stamp_units():
+    sys.path.insert(0, str(ROOT / "paper"))
+    import stamp_units
+
+    return stamp_units
+
+
+@pytest.mark.skipif(not (ROOT / ".git").exists(), reason="needs the git checkout")
+def test_stamp_units_computes_the_digest_of_heads_committed_code():
+    stamp_units = _stamp_units()
+    from domains.mediated.units import run_unit
+
+    # A fresh interpreter importing the files of HEAD (git archive), not the working tree's.
+    assert stamp_units.head_digest("table1") == code_digest(run_unit)
+
+
+def test_stamp_units_refuses_unit_code_that_differs_from_head(monkeypatch, capsys):
+    stamp_units = _stamp_units()
+    study_dir = ROOT / "paper" / "results" / "study"
+    before = {p.name: p.read_bytes() for p in (study_dir / "units").glob("*.sha256")}
+    monkeypatch.setattr(stamp_units, "head_digest", lambda kind: "0" * 32)
+    assert stamp_units.main(["--results", str(study_dir), "--check", "0"]) == 1
+    assert "differs from HEAD's" in capsys.readouterr().out
+    after = {p.name: p.read_bytes() for p in (study_dir / "units").glob("*.sha256")}
+    assert after == before  # nothing stamped
+
+
+def test_stamp_units_refuses_units_that_are_not_committed(tmp_path, monkeypatch, capsys):
+    stamp_units = _stamp_units()
+    fn = _study(tmp_path, OWN_STUDY, "uncommitted").unit
+    study.run_study(fn, study.grid("bandit", {"run": [0]}, seed=1), tmp_path / "out",
+                    executor="serial", progress=False)  # fmt: skip
+    monkeypatch.setattr(stamp_units, "committed_blobs", lambda directory: {})
+    assert stamp_units.main(["--results", str(tmp_path / "out"), "--study", "--check", "0"]) == 1
+    assert "not committed or differ from HEAD" in capsys.readouterr().out
+    with pytest.raises(SystemExit):
+        stamp_units.main(["--results", str(tmp_path / "nowhere")])
+    with pytest.raises(SystemExit):
+        stamp_units.main(["--check", "-1"])
