@@ -397,3 +397,51 @@ def test_a_taxi_ranking_needs_no_n_cells():
     assert ds.attrs["method"] == "exact" and "n_cells" not in ds
     assert np.all(ds.n_states.values <= 500) and np.all(ds.expected_mutual_information > 0)
     assert sorted(ds["rank"].values.tolist()) == [1.0, 2.0]
+
+
+# --- the README's "Rank your own environment" -------------------------------------------------
+
+
+def _readme_section() -> str:
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    start = text.index("\n## Rank your own environment\n")
+    assert text.index("\n## Quick start\n") < start
+    return text[start : text.index("\n## ", start + 1)]
+
+
+def test_the_readme_walks_a_continuous_and_a_discrete_environment_compactly():
+    section = _readme_section()
+    assert len(section) <= 3000
+    names = ["DiscreteActionSet", "rank_action_sets", "plot_ranking", "Pendulum-v1", "Taxi-v4"]
+    for name in [*names, 'method="knn"', "ResolutionWarning", 'attrs["resolution"]']:
+        assert name in section, name
+
+
+@pytest.mark.slow
+def test_the_readme_snippet_prints_the_numbers_its_comments_give(tmp_path):
+    # Each print's comment quotes what it printed: every number there must appear, to the
+    # same decimals, in that print's output line.
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = re.search(r"```python\n(.*?)```", _readme_section(), flags=re.S).group(1)
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=600, env={"PYTHONPATH": str(root), "PATH": ""},
+                         check=True).stdout.splitlines()  # fmt: skip
+    prints = [line for line in code.splitlines() if line.startswith("print(")]
+    assert len(out) == len(prints)
+    number = re.compile(r"-?\d+\.\d+")
+    checked = 0
+    for line, printed in zip(prints, out, strict=True):
+        comment = line.partition("  # ")[2]
+        values = [float(v) for v in number.findall(printed)]
+        for quoted in number.findall(comment):
+            decimals = len(quoted.split(".")[1])
+            assert any(round(v, decimals) == float(quoted) for v in values), (quoted, printed)
+            checked += 1
+    assert checked >= 8
