@@ -308,3 +308,61 @@ def test_sigterm_while_stored_units_are_verified_is_recorded(tmp_path, script):
     assert record["units_stored_before"] is None  # the signal came while they were counted
     assert record["units_computed"] == 0
     assert b"terminated (SIGTERM)" in proc.stderr.read()
+
+
+# While a Dask local cluster starts (2.5-4.5 s into --dask-local): the cluster's constructor
+# leaves a file when it is entered and another if it returns.
+_DASK_DRIVER = textwrap.dedent(
+    """
+    import runpy, sys
+    from pathlib import Path
+    import dask.distributed
+
+    marker, script = Path(sys.argv[1]), sys.argv[2]
+
+    class Cluster(dask.distributed.LocalCluster):
+        def __init__(self, *args, **kwargs):
+            marker.touch()
+            super().__init__(*args, **kwargs)
+            marker.with_name("started").touch()
+
+    dask.distributed.LocalCluster = Cluster
+    sys.argv = sys.argv[2:]
+    runpy.run_path(script, run_name="__main__")
+    """
+)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("script", ["reproduce_table1", "validation_study"])
+def test_sigterm_while_a_dask_local_cluster_starts_is_recorded(tmp_path, script):
+    pytest.importorskip("dask.distributed")
+    out = tmp_path / "out"
+    if script == "reproduce_table1":
+        args = [*MICRO_ARGS, "--jobs", "0", "--dask-local", "1", "--out", str(out)]
+    else:
+        args = ["--scale", "smoke", "--no-progress", "--dask-local", "1", "--out", str(out)]
+    (tmp_path / "driver.py").write_text(_DASK_DRIVER)
+    marker = tmp_path / "starting"
+    command = [sys.executable, str(tmp_path / "driver.py"), str(marker),
+               str(ROOT / "examples" / f"{script}.py"), *args]  # fmt: skip
+    # A session of its own: whatever the interrupted start leaves is killed with the group.
+    proc = subprocess.Popen(command, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 143, proc.stderr.read().decode()
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+    assert not (tmp_path / "started").exists()  # the signal came while the cluster started
+    (record,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
+    assert record["status"] == "terminated (SIGTERM)" and record["units_computed"] == 0
+    assert record["executor"] == "dask-local 1"
