@@ -18,6 +18,12 @@ on a new machine. ``--against DIR`` recomputes nothing: it compares the stored u
 another run of the same grid wrote to ``DIR/units`` (``reproduce_table1.py --out DIR``, e.g. a
 fresh paper-scale run), each of them verified against its digest first. At the paper scale an
 MI unit takes ~7 s, a learning unit ~10-15 s. Exits 1 if any unit differs or is missing.
+
+This is what a unit's code digest cannot see (``infocontrol.study.code_digest`` hashes the unit
+function and its module's helpers, not the library they call): a library change that alters a
+number shows here. The script also counts the checked units whose sidecar records another code
+digest than today's (``run_study`` would recompute them); once they verify identical,
+``paper/stamp_units.py`` gives them today's digest.
 """
 
 from __future__ import annotations
@@ -38,6 +44,7 @@ import validation_study as vs  # noqa: E402
 
 from domains.mediated.units import run_unit  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
+from infocontrol.study import code_digest  # noqa: E402
 
 
 def differing(new, old) -> list[str]:
@@ -120,7 +127,8 @@ def main(argv=None) -> int:
         parser.error(f"argument --count: {left} units from --first {args.first} on; "
                      f"got {args.count}")  # fmt: skip
     units = units[args.first : None if args.count is None else args.first + args.count]
-    bad = 0
+    bad, stale = 0, 0
+    today = UnitStore(directory, code=code_digest(compute))  # run_study's view of the store
     for unit in units:
         name = " ".join(
             ",".join(unit[k]) if isinstance(unit.get(k), dict) else str(unit.get(k))
@@ -138,6 +146,7 @@ def main(argv=None) -> int:
             print(f"{name}: {'not stored' if status == 'missing' else status}{hint}", flush=True)
             bad += 1
             continue
+        stale += today.check(unit) != "ok"  # verified bytes, but another code's digest
         t = time.perf_counter()
         if other is not None:
             status = other.check(unit)
@@ -151,6 +160,9 @@ def main(argv=None) -> int:
         verdict = f"differs in {', '.join(diff)}" if diff else "identical"
         print(f"{name}: {verdict} ({time.perf_counter() - t:.1f} s)", flush=True)
     print(f"{len(units) - bad} of {len(units)} units identical to the stored ones")
+    if stale:
+        print(f"{stale} of them carry another code digest than today's {today.code} (run_study "
+              "recomputes them): once they verify, paper/stamp_units.py gives them today's")
     return 1 if bad else 0
 
 

@@ -399,3 +399,22 @@ def test_stamp_units_refuses_units_that_are_not_committed(tmp_path, monkeypatch,
         stamp_units.main(["--results", str(tmp_path / "nowhere")])
     with pytest.raises(SystemExit):
         stamp_units.main(["--check", "-1"])
+
+
+def test_the_validation_study_stores_its_digest_and_verify_units_counts_other_code(
+    tmp_path, capsys
+):
+    sys.path[:0] = [str(ROOT / "examples"), str(ROOT / "paper")]
+    import validation_study as vs
+    import verify_units
+
+    out = tmp_path / "study"
+    vs.run("smoke", vs.Settings(out=str(out), domains=("gridworld",), jobs=1, progress=False))
+    records = [json.loads(p.read_text()) for p in (out / "units").glob("*.sha256")]
+    assert records and {r["code"] for r in records} == {code_digest(vs.run_unit)}
+    argv = ["--study", "--results", str(out), "--domain", "gridworld", "--count", "1"]
+    assert verify_units.main(argv) == 0
+    assert "another code digest" not in capsys.readouterr().out
+    UnitStore(out / "units").stamp_code("0" * 32)
+    assert verify_units.main(argv) == 0  # the values still verify: only the digest is old
+    assert "1 of them carry another code digest than today's" in capsys.readouterr().out
