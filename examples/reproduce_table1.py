@@ -317,8 +317,10 @@ def results_config(results) -> Config:
 # Units: one configuration per unit, holding exactly what determines its result, so that a
 # stored unit is reused after a restart only if nothing it depends on changed.
 # --------------------------------------------------------------------------------------------
-# Part of every unit's key. Bump it whenever a change to the code (domain, learner, estimators)
-# changes results, so that stored units computed by older code are never reused.
+# Part of every unit's key. Bump it whenever a change to the library (domain, learner,
+# estimators) changes results, so that stored units computed by older code are never reused. A
+# change to the unit functions themselves (domains/mediated/units.py) needs no bump: run_study
+# records their code digest with every unit (infocontrol.study.code_digest) and recomputes.
 RESULTS_VERSION = 1
 
 MI_KEYS = ("seed", "action_noise", "max_steps", "mi_transitions", "mi_cells", "mi_scenario",

@@ -52,7 +52,8 @@ from infocontrol.results import atomic_write  # noqa: E402
 
 # The pre-registered protocol is part of the source checkout, not of the installed package.
 PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
-# Bump when a change to the code changes results, so stored units of older code are not reused.
+# Bump when a change to the library changes results, so stored units of older code are not
+# reused (a change to the unit functions below is seen by the code digest run_study records).
 RESULTS_VERSION = 1
 # The learner's fields that a scale changes (the rest are its hyper-parameters).
 LEARN_SCALED = ("representation", "representations", "total_steps", "n_checkpoints",

@@ -16,6 +16,13 @@ every frame starts from the same random numbers (common random numbers), which s
 comparison between frames. The committed results under ``paper/results/`` were computed by this
 code; ``paper/verify_units.py`` reruns them and compares value by value, so any change here that
 alters a number is a bug.
+
+A unit's identity is its configuration and the code digest of :func:`run_unit`
+(:func:`infocontrol.study.code_digest`: its code and that of the functions of this module it
+calls, with the constants they read), recorded by ``run_study`` in every unit's sidecar. After a
+change to these functions a rerun recomputes the units; for a change that alters no number
+(``paper/verify_units.py`` finds a sample identical), ``paper/stamp_units.py`` gives the
+committed units the new digest (``tests/test_unit_digest.py`` fails until it has).
 """
 
 from __future__ import annotations
