@@ -40,7 +40,7 @@ _WALK = ("control_information", "knn", "displacement")
 _OWNER = "compare_predictors"
 
 
-def distinct_actions(env) -> int:
+def _distinct_actions(env) -> int:
     """Distinct base actions of an action set: a repeated force or move adds no control.
 
     Reads ``env.actions`` (:class:`infocontrol.DiscreteActionSet`, ``ParameterActionSet``) or
@@ -143,7 +143,7 @@ def _one_run(make_env, names, seed, cfg) -> dict:
         out["imitation"] = (r.fidelity, r.fidelity_stderr)
         out["policy_complexity"] = (r.policy_entropy, math.nan)
     if "log_actions" in names:
-        out["log_actions"] = (math.log(distinct_actions(make_env())), math.nan)
+        out["log_actions"] = (math.log(_distinct_actions(make_env())), math.nan)
     return out
 
 

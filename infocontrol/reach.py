@@ -418,8 +418,11 @@ def reach_control_information(
     upward when the dynamics' spread exceeds the resolution; raise ``n_repeats`` until M_n
     stops falling (``tests/test_reach.py``: within 2% of the truth at 48 repeats for noise
     0.02 per step, resolution 0.1). Labels: the plug-in bias, ~(K - 1) / (2R) per sequence for
-    K outcomes (``estimator="miller_madow"`` corrects most of it). Cost: n_starts x n_sequences x n_repeats deep copies
-    and n steps each, plus O(n_monte_carlo x n_sequences x n_repeats x n_features) per start.
+    K outcomes (``estimator="miller_madow"`` corrects most of it).
+
+    Cost: n_starts x n_sequences x n_repeats copies (unpickled from one pickle per start) and
+    n steps each, plus O(n_monte_carlo x n_sequences x n_repeats x n_features) per start
+    (``benchmarks/bench_predictors.py`` measures it per action set).
 
     References
     ----------
