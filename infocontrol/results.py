@@ -419,8 +419,8 @@ class UnitStore:
         by ``paper/verify_units.py``, or a change known to alter no result, such as a
         refactor): :class:`UnitStore` with ``code`` then reuses them. Only the sidecars are
         rewritten (atomically), never a unit's bytes; a sidecar that records ``code`` already
-        is left as it is (``record`` too). Every unit is checked against its bytes first; if
-        any fails, nothing is written.
+        only gains the ``record`` fields it lacks (its ``code_commit`` stays the first known).
+        Every unit is checked against its bytes first; if any fails, nothing is written.
 
         Parameters
         ----------
@@ -475,9 +475,10 @@ class UnitStore:
             reason = plain.check(config) if plain.path(config) == path else "another name"
             if reason != "ok":
                 raise DamagedUnitError(path, reason)
-            if old.get("code") == code:
-                continue  # already vouched for (its code_commit, the first known, is kept)
-            new = {**old, **record, "code": code}
+            if old.get("code") == code:  # vouched for: only fields it lacks are added
+                new = {**record, **old}  # (its code_commit, the first known, is kept)
+            else:
+                new = {**old, **record, "code": code}
             if new != old:
                 updates.append((side, (json.dumps(new, sort_keys=True) + "\n").encode()))
         for side, text in updates:

@@ -19,7 +19,8 @@ identically); this script records that in their sidecars, and never touches a un
 3. A sample is recomputed with today's code and compared value by value by
    ``paper/verify_units.py`` (``--check N``: the first N MI and N learning units; 0 skips).
 4. A unit without a sidecar gets one (``UnitStore.stamp_legacy``); then every sidecar records
-   ``code`` (the digest) and ``code_commit`` (HEAD) (``UnitStore.stamp_code``).
+   ``code`` (the digest), ``code_commit`` (HEAD) and ``code_python`` (the interpreter's minor
+   version: another one compiles other bytecode, hence other digests) (``UnitStore.stamp_code``).
 
 Anything refused exits 1 before a file is written. Run it after a commit that changes a unit
 function without changing its results (``verify_units`` decides that); a change that alters
@@ -160,6 +161,7 @@ def main(argv=None) -> int:
             parser.error(f"argument --results: {results / 'units'} is not a directory")
         kinds[results] = "study" if args.study else STORES.get(results.name, "table1")
     commit = git("rev-parse", "HEAD")
+    python = "{}.{}".format(*sys.version_info[:2])
     for results, kind in kinds.items():  # every store is checked before any is stamped
         why = refusal(results, kind, args.check)
         if why:
@@ -169,7 +171,7 @@ def main(argv=None) -> int:
         store = UnitStore(results / "units")
         legacy = store.stamp_legacy()
         digest = code_digest(FUNCTIONS[kind])
-        stamped = store.stamp_code(digest, code_commit=commit)
+        stamped = store.stamp_code(digest, code_commit=commit, code_python=python)
         print(f"{results}: {len(stamped)} of {len(store)} unit(s) given the digest {digest} of "
               f"{FUNCTIONS[kind].__module__}.run_unit at {commit[:12]} ({len(legacy)} legacy "
               "unit(s) given their sidecar first)")  # fmt: skip
