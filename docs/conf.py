@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import os
+import pprint
 import shutil
 import sys
 from pathlib import Path
@@ -187,6 +188,19 @@ def _escape_bars(app, what, name, obj, options, lines):
         lines[i] = "``".join(parts)
 
 
+def _describe_constants(app, what, name, obj, options, lines):
+    """A module constant (a tuple of names, a dict of presets) has its type's docstring only:
+    show its value instead of "Built-in immutable sequence"."""
+    builtin = (tuple, list, dict, frozenset, set, str, int, float)
+    if what in ("data", "attribute") and isinstance(obj, builtin):
+        if not lines or "\n".join(lines).strip() == (type(obj).__doc__ or "").strip():
+            value = pprint.pformat(obj, width=88, compact=True).splitlines()
+            lines[:] = [f"A constant ({type(obj).__name__}).", "", "Its value::", ""]
+            lines += ["    " + line for line in value[:40]]
+            if len(value) > 40:
+                lines.append("    ...")
+
+
 OURS = ("infocontrol", "domains")
 
 
@@ -229,6 +243,7 @@ def _resolve_relative(app, env, node, contnode):
 
 
 def setup(app):
+    app.connect("autodoc-process-docstring", _describe_constants, priority=100)  # before numpydoc
     app.connect("autodoc-process-docstring", _escape_bars)
     app.connect("autodoc-skip-member", _skip_foreign_members)
     app.connect("missing-reference", _resolve_relative)
