@@ -132,8 +132,9 @@ class UnitStore:
     Parameters
     ----------
     directory : str or path-like
-        Created if missing. Several processes may write to it at once (each unit is written
-        to its own temporary file and renamed atomically).
+        Created if missing. Several processes may write to it at once: each unit is written
+        to a temporary file named after its writer (removed only by it, or once it is dead:
+        :func:`clean_temporary`) and renamed atomically under the store's lock.
     code : str, optional
         The digest of the code that computes the units (:func:`infocontrol.study.code_digest`).
         Given, every saved unit records it in its sidecar, and a stored unit whose sidecar
@@ -161,10 +162,13 @@ class UnitStore:
     unchanged) are given digests once with :meth:`stamp_legacy`.
 
     :meth:`save` renames the sidecar into place first and the netCDF file second, so a reader
-    never sees a unit file before its digest. Two processes saving the same unit at the same
-    moment (e.g. two runs of one grid) can interleave their renames and leave one's file with
-    the other's digest: the check then fails, the unit is quarantined and computed again. Never
-    a wrong result, at worst a repeated unit. Datasets must be netCDF-writable: attributes
+    never sees a unit file before its digest. Both renames are made under the store's lock (an
+    exclusive ``flock`` on the directory, released by the kernel if the holder dies), and a
+    check that fails is read again under it: two processes saving the same unit at the same
+    moment (e.g. two runs of one grid) leave one matching pair, and a reader never mistakes a
+    pair being replaced for damage. Where there is no ``flock`` (Windows, some network file
+    systems) the renames may interleave: the check then fails, the unit is quarantined and
+    computed again; never a wrong result. Datasets must be netCDF-writable: attributes
     str/int/float only. Files are read fully into memory, so a store never holds files open;
     a file is read only if it is a regular file of the size its sidecar records (a FIFO, a
     device such as a link to ``/dev/zero``, or a directory at a unit's path is reported as

@@ -236,3 +236,29 @@ def test_a_check_during_another_process_s_save_of_that_unit_never_quarantines_it
         time.sleep(0.001)  # leave the saver the core it needs
     assert proc.wait() == 0, proc.stderr.read().decode()
     assert seen <= {"ok"} and store.check({"unit": 1}) == "ok"
+
+
+MICRO_ARGS = ["--scale", "smoke", "--jobs", "1", "--no-progress", "--scenarios", "single",
+              "--representations", "fsr", "--mi-runs", "2", "--mi-transitions", "600",
+              "--mi-cells", "20", "--learn-runs", "2", "--learn-steps", "200",
+              "--n-checkpoints", "2", "--eval-episodes", "1"]  # fmt: skip
+
+
+def test_two_reproductions_finishing_on_one_out_both_write_whole_outputs(tmp_path):
+    # Seen in 3 of ~47 trials: PermissionError on mutual_information.nc, a file left that
+    # netCDF could not open, and the other run's line saying "finished" for both.
+    script = ROOT / "examples" / "reproduce_table1.py"
+    command = [sys.executable, str(script), *MICRO_ARGS, "--out", str(tmp_path)]
+    first = subprocess.run(command, env=ENV, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    for trial in range(1):  # the store is complete: both runs only assemble and write
+        procs = [subprocess.Popen(command, env=ENV, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.PIPE) for _ in range(2)]  # fmt: skip
+        for proc in procs:
+            assert proc.wait(timeout=600) == 0, proc.stderr.read().decode()
+        for name in ("mutual_information.nc", "learning_curves.nc", "table1.nc"):
+            xr.load_dataset(tmp_path / name)  # each whole
+        assert not list(tmp_path.glob(".tmp-*")), trial
+    log = _log(tmp_path)
+    assert [r["status"] for r in log] == ["finished"] * 3
+    assert [r["units_computed"] for r in log[1:]] == [0] * 2
