@@ -172,9 +172,9 @@ def main(argv=None) -> int:
         legacy = store.stamp_legacy()
         digest = code_digest(FUNCTIONS[kind])
         stamped = store.stamp_code(digest, code_commit=commit, code_python=python)
-        print(f"{results}: {len(stamped)} of {len(store)} unit(s) given the digest {digest} of "
-              f"{FUNCTIONS[kind].__module__}.run_unit at {commit[:12]} ({len(legacy)} legacy "
-              "unit(s) given their sidecar first)")  # fmt: skip
+        print(f"{results}: {len(stamped)} of {len(store)} sidecar(s) changed; the digest of "
+              f"{FUNCTIONS[kind].__module__}.run_unit at {commit[:12]} is {digest} "
+              f"({len(legacy)} legacy unit(s) given their sidecar first)")  # fmt: skip
     return 0
 
 

@@ -343,6 +343,9 @@ def test_every_committed_unit_carries_the_digest_of_todays_code(store):
     directory, fn = _committed_stores()[store]
     records = [json.loads(p.read_text()) for p in (directory / "units").glob("*.nc.sha256")]
     assert len(records) == len(list((directory / "units").glob("*.nc"))) > 0
+    (python,) = {r["code_python"] for r in records}
+    if python != "{}.{}".format(*sys.version_info[:2]):  # other bytecode, other digests
+        pytest.skip(f"the committed units are stamped for Python {python}'s bytecode")
     stale = [r for r in records if r.get("code") != code_digest(fn)]
     assert not stale, (
         f"{len(stale)} of {len(records)} units in {directory} carry another code digest than "
