@@ -214,7 +214,7 @@ class _Renderer:
         if v is None or isinstance(v, (bool, str)):
             return [type(v).__name__, v]
         if isinstance(v, int) and not isinstance(v, np.integer):
-            return ["int", str(v)]
+            return ["int", int.__repr__(v)]  # an IntEnum's str() is its name in some versions
         if isinstance(v, (float, complex)) and not isinstance(v, np.generic):
             return [type(v).__name__, repr(v)]
         if isinstance(v, bytes):
