@@ -486,7 +486,7 @@ class UnitStore:
             if new != old:
                 updates.append((side, (json.dumps(new, sort_keys=True) + "\n").encode()))
         for side, text in updates:
-            tmp = self.directory / f"{_TMP_PREFIX}{uuid.uuid4().hex}{_DIGEST_SUFFIX}"
+            tmp = self.directory / _temporary_name(_DIGEST_SUFFIX)  # owned: see clean_temporary
             try:
                 _write_synced(tmp, text)
                 os.replace(tmp, side)

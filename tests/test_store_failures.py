@@ -141,6 +141,8 @@ def failing_disk(monkeypatch):
 
     def netcdf(self, path=None, *args, **kwargs):
         if path is not None and refused(path):
+            if state["code"] == errno.EROFS:  # netCDF's words for a read-only file system
+                raise PermissionError(errno.EACCES, "Permission denied", os.fsdecode(path))
             raise RuntimeError(HDF_ERROR)
         return to_netcdf(self, path, *args, **kwargs)
 
@@ -171,8 +173,9 @@ def test_a_full_or_read_only_disk_mid_run_names_the_cause_and_keeps_the_record(
     with pytest.raises(StoreWriteError) as err:
         study.run_study(unit, units, out, executor="serial", progress=False)
     message = str(err.value)
-    assert os.strerror(code) in message and "Permission denied" not in message
-    assert err.value.errno == code
+    cause = message.split("(reported as")[0]  # the cause, then what netCDF said
+    assert os.strerror(code) in cause and "Permission denied" not in cause
+    assert (err.value.errno, err.value.strerror) == (code, os.strerror(code))
     kept = Path(re.search(r"kept in (\S+\.nc)", message).group(1))
     assert float(UnitStore(kept.parent).load(units[2])["value"]) == 4.0
     assert [UnitStore(out / "units").check(u) for u in units] == ["ok", "ok", "missing", "missing"]
