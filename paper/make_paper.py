@@ -262,7 +262,7 @@ def placement_error(results: Path) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog=Path(__file__).name, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--results", type=Path, nargs="*", default=None,
         help="directories paper/results/<scale>[-<world>] whose sections to rewrite "

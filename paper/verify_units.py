@@ -69,7 +69,7 @@ def int_at_least(low: int):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog=Path(__file__).name, description=__doc__.splitlines()[0])
     parser.add_argument("--scale", default="paper", help="paper/results/<scale> to check (paper)")
     parser.add_argument("--results", type=Path, default=None,
                         help="directory to check instead, named <scale>[-<world>]")  # fmt: skip
