@@ -4,9 +4,9 @@ Control information from integer labels
 
 The control information of a finite MDP, M = I(A; S' | S) averaged over states (eq. 4 of Fleer &
 Ritter), estimated from (s, a, s') integer labels at growing sample sizes and compared with the
-exact value computed from the transition probabilities. The plug-in estimate is biased upward when
-each (state, action) pair has few samples; Grassberger's and the jackknife's corrections remove
-most of that bias.
+exact value computed from the transition probabilities. With few samples per (state, action) pair
+every estimate is off, each in its own way; all of them converge as the samples grow. The user
+guide's page on choosing an estimator has the tables for the paper's setting.
 """
 
 import matplotlib.pyplot as plt
@@ -35,7 +35,7 @@ exact = np.mean(
      for s in range(n_states)]
 )
 
-sizes = [500, 1_000, 2_000, 5_000, 10_000, 20_000, 50_000]
+sizes = [200, 500, 1_000, 2_000, 5_000, 10_000, 20_000, 50_000]
 estimates = {"plugin": [], "grassberger": [], "jackknife": []}
 for n in sizes:
     s = gen.integers(0, n_states, size=n)
