@@ -48,6 +48,9 @@ _DISCRETE_FRACTION = 0.5
 _COARSE = 4
 _MIN_CHECKED_CELLS = 8
 _RESOLUTION_TOLERANCE = 0.25
+# Differences below this many nats are noise, never a finding (an action set with M ~ 0 moves
+# by 100% between 0.001 and 0.002; two near-tied sets swap places by chance).
+_RESOLUTION_FLOOR = 0.01
 # Parameters of a discretizer (at any depth of get_params) that set its number of cells.
 _CELL_COUNT_PARAMS = ("n_cells", "n_clusters")
 _SEED_PARAMS = ("rng", "random_state")
@@ -509,9 +512,14 @@ def _check_resolution(ds, tessellation: str) -> str:
     step = float(ds["mean_step"].mean())
     top = np.maximum(np.abs(fine), np.abs(coarse))
     change = np.divide(np.abs(fine - coarse), top, out=np.zeros_like(top), where=top > 0)
+    change[np.abs(fine - coarse) <= _RESOLUTION_FLOOR] = 0.0
     worst = int(np.argmax(change))
-    sign = np.sign(fine[:, None] - fine[None, :]) * np.sign(coarse[:, None] - coarse[None, :])
-    reordered = len(names) > 1 and bool(np.any(sign < 0))
+    d_fine_pairs = fine[:, None] - fine[None, :]
+    d_coarse_pairs = coarse[:, None] - coarse[None, :]
+    apart = (np.abs(d_fine_pairs) > _RESOLUTION_FLOOR) & (
+        np.abs(d_coarse_pairs) > _RESOLUTION_FLOOR
+    )
+    reordered = bool(np.any(apart & (np.sign(d_fine_pairs) != np.sign(d_coarse_pairs))))
     finding = (
         f"M at {n_fine} cells (mean cell diameter {d_fine:.3g} sd, mean step {step:.3g} sd) "
         f"against {n_coarse} cells (diameter {d_coarse:.3g} sd): largest change "
@@ -801,23 +809,27 @@ _METHODS_DOC = """
       action whose effect stays inside a cell counts as no control. More cells (smaller
       ``cell_diameter``, against the ``mean_step`` of the dynamics) see smaller effects; more
       samples per cell do not. It is the quantity to compare when an agent perceives the
-      states through such cells (in the first study's Mountain Car the Grassberger cell
-      estimate correlated +0.90 with learning, the kNN estimate -0.10): compare action sets
-      at one ``n_cells``, or with ``tessellation="shared"`` in the same cells.
+      states through such cells (in the validation study's Mountain Car the Grassberger
+      cell estimate correlated +0.90 with learning, the kNN estimate -0.10: paper/STUDY.md):
+      compare action sets at one ``n_cells``, or with ``tessellation="shared"`` in the same
+      cells.
     - ``knn``: the **continuous M of the dynamics**, whatever the size of the effects. For
       deterministic dynamics it is the entropy of the distinct actions: two torques that
       differ at all are told apart. Its error bar is over runs and excludes its bias.
 
-    Worked example, Pendulum-v1 with five torque tables (``DiscreteActionSet``; 50,000
-    transitions; the continuous M computed from the equations): ``five`` [-2, -1, 0, 1, 2]
-    1.601 nats, ``weak_three`` [-0.5, 0, 0.5] 1.098, ``three`` [-2, 0, 2] 1.092,
-    ``three+noop_dup`` [-2, 0, 0, 2] 1.036, ``bang_bang`` [-2, 2] 0.690; kNN gave this
-    order (7-10% low). Cells at 1,000 ranked ``three > three+noop_dup > five > bang_bang >
-    weak_three``: at that resolution a push of 0.5 rarely leaves its cell, and ``weak_three``
-    at 200,000 transitions read 0.090 nats at 500 cells, 0.271 at 2,000 and 0.708 at 10,000.
-    Both are right answers to different questions; ``check_resolution`` warns
-    (``ResolutionWarning``) when the cell reading moves by more than 25% between ``n_cells``
-    and ``n_cells // 4``, or the ranking changes, so that the question is chosen knowingly."""
+    Worked example, Pendulum-v1 with five torque tables (``DiscreteActionSet``), from
+    ``.venv/bin/python examples/pendulum_resolution.py`` (50,000 transitions, 2 runs; nats).
+    The continuous M, from the equations (distinct torques give distinct next states unless
+    the speed limit merges them): ``five`` [-2, -1, 0, 1, 2] 1.601, ``weak_three``
+    [-0.5, 0, 0.5] 1.098, ``three`` [-2, 0, 2] 1.092, ``three+noop_dup`` [-2, 0, 0, 2] 1.035,
+    ``bang_bang`` [-2, 2] 0.690. kNN: 1.478, 0.998, 0.995, 0.925, 0.621, the same order,
+    8-11% low. Cells at 1,000 (mean cell diameter 0.20 sd): 0.734, 0.160, 0.807, 0.743,
+    0.672, ranking ``three > three+noop_dup > five > bang_bang > weak_three``; ``weak_three``
+    reads 0.050 at 250 cells, 0.160 at 1,000 and 0.422 at 4,000: a push of 0.5 rarely
+    leaves its cell, and finer cells, not more samples, see it. Both are right answers to
+    different questions; ``check_resolution`` warns (``ResolutionWarning``) when the cell
+    reading moves by more than 25% between ``n_cells`` and ``n_cells // 4``, or the ranking
+    changes, so that the question is chosen knowingly."""
 
 
 _SHARED_DOC = """
@@ -910,7 +922,8 @@ _SHARED_DOC = """
         (at most twice the cost of a run; skipped below 8 cells or for a discretizer without
         ``n_cells``/``n_clusters``) and warn with :class:`infocontrol.exceptions.ResolutionWarning`
         when the mean estimate of an action set changes by more than 25% of the larger
-        reading, or the order of two action sets changes. The coarse readings are kept
+        reading, or the order of two action sets changes (differences of at most 0.01 nats
+        count as none: noise, or a near tie). The coarse readings are kept
         (``coarse_*`` variables) and the finding in ``attrs["resolution_check"]``."""
 
 

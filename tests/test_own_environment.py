@@ -445,3 +445,61 @@ def test_the_readme_snippet_prints_the_numbers_its_comments_give(tmp_path):
             assert any(round(v, decimals) == float(quoted) for v in values), (quoted, printed)
             checked += 1
     assert checked >= 8
+
+
+def _readings(fine, coarse):
+    """A rank_action_sets-like dataset of one run per action set with these two readings."""
+    names = [f"set{i}" for i in range(len(fine))]
+    one = (("action_set", "run"), np.ones((len(fine), 1)))
+    return xr.Dataset(
+        {
+            "expected_mutual_information": (("action_set", "run"), np.c_[fine]),
+            "coarse_expected_mutual_information": (("action_set", "run"), np.c_[coarse]),
+            "n_cells": (one[0], 400 * one[1]),
+            "coarse_n_cells": (one[0], 100 * one[1]),
+            "cell_diameter": one,
+            "coarse_cell_diameter": (one[0], 2 * one[1]),
+            "mean_step": one,
+        },
+        coords={"action_set": names},
+    )
+
+
+@pytest.mark.parametrize(
+    ("fine", "coarse", "warns"),
+    [
+        ([0.001], [0.004], False),  # 75% of nothing: below the 0.01-nat floor
+        ([1.092, 1.098], [1.097, 1.093], False),  # a near tie that swaps
+        ([1.0, 0.5], [0.9, 0.45], False),  # 10% and the same order
+        ([1.0, 0.5], [0.7, 0.45], True),  # 30%
+        ([1.0, 0.9], [0.85, 0.88], True),  # the order reverses by more than the floor
+    ],
+)
+def test_the_resolution_check_warns_on_findings_not_on_noise(fine, coarse, warns):
+    from infocontrol.experiments import _check_resolution
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        finding = _check_resolution(_readings(fine, coarse), "per_run")
+    assert [w.category for w in caught] == ([ResolutionWarning] if warns else [])
+    assert ("warned" in finding) == warns
+
+
+def test_the_pendulum_example_runs_and_its_truth_is_bounded_by_the_table(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "pendulum_resolution.py"
+    spec = importlib.util.spec_from_file_location("pendulum_resolution", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    obs = ic.random_walk(example.pendulum([0.0]), 2000, rng=0).observations
+    # Distinct torques are told apart except where the speed limit merges them: M_s is at most
+    # the entropy of the table, and close to it.
+    for name, bound in [("five", np.log(5)), ("three", np.log(3)), ("bang_bang", np.log(2)),
+                        ("three+noop_dup", 1.5 * np.log(2))]:  # fmt: skip
+        m = example.continuous_m(obs, example.TABLES[name])
+        assert 0.97 * bound < m <= bound + 1e-12, name
+    example.main(["--n-transitions", "400", "--cells", "20", "--runs", "1"])
+    out = capsys.readouterr().out
+    assert out.count("\n| ") == 1 + len(example.TABLES) and "order by cells 20" in out
