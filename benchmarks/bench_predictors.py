@@ -38,7 +38,7 @@ def naive_reach(make_env, horizon, resolution, n_starts=32, n_sequences=128, n_m
     """M_n written the obvious way: deep copies, one Monte Carlo draw at a time (deterministic
     environments; the same walk and starts as the library's)."""
     walk_seed, _, start_seed = np.random.SeedSequence(rng).spawn(3)
-    walk = _walk(make_env, n_starts, max(1000, 20 * n_starts), walk_seed, "naive")
+    walk = _walk(make_env, n_starts, max(5000, 20 * n_starts), walk_seed, "naive")
     values = []
     for snap, seed in zip(walk.snapshots, start_seed.spawn(n_starts), strict=True):
         gen = np.random.default_rng(seed)

@@ -183,7 +183,7 @@ class Imitation:
         return self.fidelity_stderr
 
 
-def imitation(make_env, reference, *, n_states, rng, n_transitions=None) -> Imitation:
+def imitation(make_env, reference, *, n_states, rng, n_transitions=None, scale=None) -> Imitation:
     """How closely an action set can follow a reference controller, and with how many actions.
 
     Parameters
@@ -203,7 +203,9 @@ def imitation(make_env, reference, *, n_states, rng, n_transitions=None) -> Imit
     rng : None, int, SeedSequence or Generator
         Fixes the walk, the sampled states and the copies' noise.
     n_transitions : int, optional
-        Length of the random walk; default ``max(1000, 20 * n_states)``.
+        Length of the random walk; default ``max(5000, 20 * n_states)``.
+    scale : array_like of shape (n_features,), optional
+        Positive spreads to standardise the observations with, instead of the walk's.
 
     Returns
     -------
@@ -254,10 +256,10 @@ def imitation(make_env, reference, *, n_states, rng, n_transitions=None) -> Imit
         )
     n_states = check_int(n_states, "n_states", low=1, owner=owner)
     if n_transitions is None:
-        n_transitions = max(1000, 20 * n_states)
+        n_transitions = max(5000, 20 * n_states)
     n_transitions = check_int(n_transitions, "n_transitions", low=n_states, owner=owner)
     walk_seed, roll_seed = as_seed_sequence(rng, owner).spawn(2)
-    walk = _walk(make_env, n_states, n_transitions, walk_seed, owner)
+    walk = _walk(make_env, n_states, n_transitions, walk_seed, owner, scale)
     gen = np.random.default_rng(roll_seed)
     dist = np.empty(n_states)
     disp = np.empty(n_states)

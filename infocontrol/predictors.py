@@ -130,7 +130,8 @@ def _one_run(make_env, names, seed, cfg) -> dict:
     if "reach" in names:
         r = reach_control_information(make_env, horizon=cfg["horizon"],
                                       resolution=cfg["resolution"], n_starts=cfg["n_starts"],
-                                      n_sequences=cfg["n_sequences"], rng=reach_seed)  # fmt: skip
+                                      n_sequences=cfg["n_sequences"], scale=cfg["scale"],
+                                      rng=reach_seed)  # fmt: skip
         out["reach"] = (r.expected, r.stderr)
     if {"random_return", "success_rate"} & set(names):
         r = random_policy_return(make_env, n_episodes=cfg["n_episodes"], rng=return_seed)
@@ -139,7 +140,8 @@ def _one_run(make_env, names, seed, cfg) -> dict:
         p = r.success_rate
         out["success_rate"] = (p, math.sqrt(p * (1 - p) / (n - 1)) if n > 1 else math.nan)
     if {"imitation", "policy_complexity"} & set(names):
-        r = imitation(make_env, cfg["reference"], n_states=cfg["n_states"], rng=imitation_seed)
+        r = imitation(make_env, cfg["reference"], n_states=cfg["n_states"], scale=cfg["scale"],
+                      rng=imitation_seed)  # fmt: skip
         out["imitation"] = (r.fidelity, r.fidelity_stderr)
         out["policy_complexity"] = (r.policy_entropy, math.nan)
     if "log_actions" in names:
@@ -163,6 +165,7 @@ def compare_predictors(
     n_sequences=128,
     n_episodes=50,
     n_states=50,
+    scale=None,
     progress=False,
 ) -> xr.Dataset:
     """Compute several predictors of learning for a dict of action sets, with error bars.
@@ -199,6 +202,9 @@ def compare_predictors(
         Episodes of ``random_return`` and ``success_rate``.
     n_states : int, default=50
         Sampled states of ``imitation`` and ``policy_complexity``.
+    scale : array_like of shape (n_features,), optional
+        A common standardisation of ``reach`` and ``imitation`` for every action set (see
+        :func:`infocontrol.reach_control_information`); default: each set's own walk's.
     progress : bool, default=False
         Show a tqdm bar over the (action set, run) units.
 
@@ -274,7 +280,8 @@ def compare_predictors(
 
         units = tqdm(units, desc=_OWNER, unit="run")
     for i, r in units:
-        out = _one_run(action_sets[sets[i]], names, seeds[r], {**cfg, "reference": reference})
+        out = _one_run(action_sets[sets[i]], names, seeds[r],
+                       {**cfg, "reference": reference, "scale": scale})  # fmt: skip
         for j, name in enumerate(names):
             value[i, j, r], value_se[i, j, r] = out[name]
 
@@ -320,6 +327,8 @@ def compare_predictors(
         },
         attrs={"config": json.dumps({**cfg, "predictors": list(names), "n_runs": n_runs,
                                      "reference": getattr(reference, "__name__", str(reference))
-                                     if reference is not None else ""})},
+                                     if reference is not None else "",
+                                     "scale": None if scale is None
+                                     else np.asarray(scale, float).tolist()})},
     )  # fmt: skip
     return ds

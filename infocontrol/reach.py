@@ -129,7 +129,20 @@ class _Walk:
     start: int  # action_space.start
 
 
-def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str) -> _Walk:
+def _check_scale(scale, n_features: int, owner: str) -> np.ndarray:
+    try:
+        arr = np.asarray(scale, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.full(0, np.nan)
+    if arr.shape != (n_features,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(
+            f"The 'scale' parameter of {owner} must be None or {n_features} positive finite "
+            f"spreads, one per observation dimension. Got {scale!r} instead."
+        )
+    return arr
+
+
+def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str, scale=None) -> _Walk:
     """A uniformly random walk; copies of the environment before ``n_starts`` distinct steps
     drawn uniformly among its steps (so the starts follow the walk's visits, eq. 4)."""
     env, n_actions, start = _check_factory(make_env, owner)
@@ -137,6 +150,8 @@ def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str) -> _Wal
     when = np.sort(gen.choice(n_transitions, size=n_starts, replace=False))
     actions = gen.integers(n_actions, size=n_transitions)
     obs = _flat(env.reset(seed=int(gen.integers(2**32)))[0], owner)
+    if scale is not None:  # checked before the walk's work
+        scale = _check_scale(scale, obs.size, owner)
     observations = np.empty((n_transitions, obs.size))
     snapshots, start_obs, k = [], [], 0
     for t in range(n_transitions):
@@ -151,8 +166,9 @@ def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str) -> _Wal
             raise ValueError(f"The environment of {owner} changed its observation's size.")
         if terminated or truncated:
             obs = _flat(env.reset()[0], owner)
-    sd = observations.std(axis=0)
-    scale = np.where(sd > 0, sd, 1.0)
+    if scale is None:
+        sd = observations.std(axis=0)
+        scale = np.where(sd > 0, sd, 1.0)
     return _Walk(snapshots, np.array(start_obs), observations, scale, n_actions, start)
 
 
@@ -268,7 +284,8 @@ class ReachControlInformation:
         Standard deviation of the Gaussian read-out noise in standardised coordinates; None
         for exact labels.
     scale : ndarray of shape (n_features,)
-        Each observation dimension's spread under the walk (what standardises it).
+        Each observation dimension's spread under the walk, or the ``scale`` given (what
+        standardises the observations).
     method : str
         ``"labels"``, ``"monte_carlo"`` or ``"pairwise"`` (what ``"auto"`` resolved to).
     n_starts, n_sequences, n_repeats : int
@@ -329,6 +346,7 @@ def reach_control_information(
     n_transitions=None,
     n_monte_carlo=1024,
     estimator="plugin",
+    scale=None,
 ) -> ReachControlInformation:
     """n-step control information M_n = I(A_1..A_n ; S_{t+n} | S_t) of random action sequences.
 
@@ -369,9 +387,14 @@ def reach_control_information(
         1 if a probe (4 sequences from each of the first 4 starts, each rolled out twice with
         fresh noise) finds every pair identical, else 8.
     n_transitions : int, optional
-        Length of the random walk; default ``max(1000, 20 * n_starts)``.
+        Length of the random walk; default ``max(5000, 20 * n_starts)`` (the spread that
+        standardises the observations is that of this walk: a short walk of an environment
+        with long episodes gives a noisy one).
     n_monte_carlo : int >= 2, default=1024
         Draws of the read-out per start (``"monte_carlo"``).
+    scale : array_like of shape (n_features,), optional
+        Positive spreads to standardise the observations with, instead of the walk's (e.g.
+        one action set's, to compare a family on a common scale).
     estimator : str, default="plugin"
         Entropy estimator of the ``"labels"`` method (one of ``ENTROPY_ESTIMATORS``); the
         plug-in value is exact when every sequence is enumerated and the environment is
@@ -400,7 +423,10 @@ def reach_control_information(
     absorbing); truncation by a time limit is ignored (a time limit is not dynamics). With
     observation x, the read-out is Y = x / scale + N(0, resolution^2 I), ``scale`` being each
     dimension's standard deviation over the walk's observations (ddof 0; 1 for a dimension
-    constant along the walk). Given the rollouts mu_(a, r) (r = 1..R repeats), p(y | a) is the
+    constant along the walk), unless ``scale`` is given. Each action set's own walk sets its
+    scale, so a family of action sets whose walks spread differently is read on different
+    scales; pass one ``scale`` (e.g. the standard set's ``result.scale``) to compare them on
+    a common one. Given the rollouts mu_(a, r) (r = 1..R repeats), p(y | a) is the
     mixture of their R Gaussians and p(y) that of all of them, so M_n(s) = E[log p(Y | A) /
     p(Y)]: ``"monte_carlo"`` averages it over ``n_monte_carlo`` draws (unbiased for the
     rollouts' mixture; bounded by log of the number of sequences draw by draw; the draws are
@@ -416,7 +442,7 @@ def reach_control_information(
     drawn sequences or few repeats it is an estimate. With stochastic dynamics the R rollouts'
     Gaussians stand in for p(y | a): a lumpier conditional than the truth, which biases M_n
     upward when the dynamics' spread exceeds the resolution; raise ``n_repeats`` until M_n
-    stops falling (``tests/test_reach.py``: within 2% of the truth at 48 repeats for noise
+    stops falling (``tests/test_reach.py``: within 2% of the truth at 96 repeats for noise
     0.02 per step, resolution 0.1). Labels: the plug-in bias, ~(K - 1) / (2R) per sequence for
     K outcomes (``estimator="miller_madow"`` corrects most of it).
 
@@ -456,7 +482,7 @@ def reach_control_information(
     if n_repeats is not None:
         n_repeats = check_int(n_repeats, "n_repeats", low=1, owner=_OWNER)
     if n_transitions is None:
-        n_transitions = max(1000, 20 * n_starts)
+        n_transitions = max(5000, 20 * n_starts)
     n_transitions = check_int(n_transitions, "n_transitions", low=n_starts, owner=_OWNER)
     n_monte_carlo = check_int(n_monte_carlo, "n_monte_carlo", low=2, owner=_OWNER)
     check_option(estimator, "estimator", ENTROPY_ESTIMATORS, owner=_OWNER)
@@ -473,7 +499,7 @@ def reach_control_information(
             f"method={method!r} (the Gaussian read-out's standard deviation). Got None instead."
         )
     walk_seed, probe_seed, start_seed = as_seed_sequence(rng, _OWNER).spawn(3)
-    walk = _walk(make_env, n_starts, n_transitions, walk_seed, _OWNER)
+    walk = _walk(make_env, n_starts, n_transitions, walk_seed, _OWNER, scale)
     if n_repeats is None:
         n_repeats = _probe_repeats(walk, horizon, np.random.default_rng(probe_seed), _OWNER)
 

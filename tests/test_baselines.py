@@ -182,6 +182,8 @@ def test_random_policy_return_bad_environment():
          "NaN"),
         ((_grid(), gridworld_shortest_path), {"n_states": 2, "rng": 0}, TypeError,
          "'make_env' parameter of imitation"),
+        ((_grid, gridworld_shortest_path), {"n_states": 2, "rng": 0, "scale": [1.0]},
+         ValueError, "'scale' parameter of imitation"),
     ],
 )  # fmt: skip
 def test_imitation_bad_input(args, kwargs, error, match):

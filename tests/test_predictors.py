@@ -108,6 +108,8 @@ def test_control_information_and_knn_columns():
         (({"a": _sets()["4"]},), {"n_episodes": 0}, ValueError, "'n_episodes'"),
         (({"a": _sets()["4"]},), {"progress": "yes"}, TypeError, "'progress'"),
         (({"a": _sets()["4"]},), {"rng": -1}, ValueError, "'rng'"),
+        (({"a": _sets()["4"]},), {"predictors": ["reach"], "scale": [1.0, -1.0]}, ValueError,
+         "'scale'"),
     ],
 )
 def test_bad_input_is_named(args, kwargs, error, match):

@@ -125,14 +125,15 @@ def test_slip_is_detected_and_lowers_control():
 # --- known truth: a linear system with Gaussian noise ---------------------------------------
 @pytest.mark.parametrize(
     "noise, horizon, resolution, repeats",
-    [(0.0, 1, 0.03, None), (0.0, 3, 0.1, None), (0.0, 6, 0.1, None), (0.02, 2, 0.1, 48)],
+    [(0.0, 1, 0.03, None), (0.0, 3, 0.1, None), (0.0, 6, 0.1, None), (0.02, 2, 0.1, 96)],
 )
 def test_linear_system_within_two_percent(noise, horizon, resolution, repeats):
     res = ic.reach_control_information(
         lambda: LinearSystem(noise=noise), horizon=horizon, resolution=resolution, n_starts=3,
-        n_sequences=729, n_repeats=repeats, n_monte_carlo=20000, rng=4,
+        n_sequences=729, n_repeats=repeats, n_monte_carlo=20000, scale=[0.5], rng=4,
     )  # fmt: skip
-    truth = linear_truth((-1.0, 0.0, 1.0), 0.1, noise, horizon, res.scale[0], resolution)
+    # the walk of this unbounded system spreads with its length: a fixed scale fixes the regime
+    truth = linear_truth((-1.0, 0.0, 1.0), 0.1, noise, horizon, 0.5, resolution)
     assert res.method == "monte_carlo"
     assert res.expected == pytest.approx(truth, rel=0.02)
 
@@ -280,3 +281,16 @@ def test_a_buffer_of_noise_needs_the_reseed_hook():
     kw = dict(horizon=1, resolution=0.1, n_starts=4, rng=9)
     assert ic.reach_control_information(BufferedNoise, **kw).n_repeats == 1  # looks deterministic
     assert ic.reach_control_information(BufferedNoiseWithHook, **kw).n_repeats > 1
+
+
+def test_a_given_scale_replaces_the_walks_and_is_checked():
+    res = ic.reach_control_information(LinearSystem, horizon=1, resolution=0.1, n_starts=2,
+                                       scale=[0.5], rng=10)  # fmt: skip
+    np.testing.assert_array_equal(res.scale, [0.5])
+    # a coarser scale (larger spread) brings the effects closer together: less control
+    wide = ic.reach_control_information(LinearSystem, horizon=1, resolution=0.1, n_starts=2,
+                                        scale=[2.0], rng=10)  # fmt: skip
+    assert wide.expected < res.expected
+    for bad in ([0.5, 1.0], [0.0], [np.nan], "wide"):
+        with pytest.raises(ValueError, match="'scale' parameter of reach_control_information"):
+            ic.reach_control_information(LinearSystem, horizon=1, resolution=0.1, scale=bad)
