@@ -4,10 +4,11 @@ Since issue 26, ``infocontrol.study``, ``.learning``, ``.testing`` and ``.plotti
 of the package, imported on first access (PEP 562). This checks that the plain import did not get
 slower: each side runs in fresh interpreters, alternately (before, now, before, now, ...) so that
 both see the same load on a shared machine, from a directory outside the checkout with only its
-own source tree on ``PYTHONPATH``. Two measures, each the median over the runs:
+own source tree on ``PYTHONPATH``. Three measures, each the median over the runs:
 
 - ``-X importtime``: the cumulative time of the ``infocontrol`` import inside the interpreter;
-- wall clock of the whole ``python -c "import infocontrol"`` process (interpreter start included).
+- wall clock of the whole ``python -c "import infocontrol"`` process (interpreter start included);
+- CPU time (user + system) of that process, the least sensitive to other work on the machine.
 
 The previous code is ``git archive REV`` of the package (default: f5c1db5, where this session
 started); "now" is the working tree, or ``git archive`` of ``--now REV`` (to leave out other
@@ -24,6 +25,7 @@ import argparse
 import io
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -46,18 +48,25 @@ def extract(rev: str, into: Path) -> Path:
     return into
 
 
-def run(tree: Path, code: str, cwd: Path) -> tuple[float, float]:
-    """One fresh interpreter: (cumulative import time of infocontrol, process wall time), in s."""
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run(tree: Path, code: str, cwd: Path) -> tuple[float, float, float]:
+    """One fresh interpreter: cumulative import time of infocontrol, wall and CPU time, in s."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    cpu = _children_cpu()
     start = time.perf_counter()
     out = subprocess.run(
         [sys.executable, "-X", "importtime", "-c", code],
         cwd=cwd, env=env, capture_output=True, text=True, check=True,
     )
     wall = time.perf_counter() - start
+    cpu = _children_cpu() - cpu
     # The line of the top-level package: "import time: self | cumulative | infocontrol".
     (cumulative,) = re.findall(r"^import time:\s*\d+ \|\s*(\d+) \| infocontrol$", out.stderr, re.M)
-    return int(cumulative) * 1e-6, wall
+    return int(cumulative) * 1e-6, wall, cpu
 
 
 def main(argv=None) -> None:
@@ -94,7 +103,8 @@ def main(argv=None) -> None:
             for _ in range(args.runs):
                 times["before"].append(run(before, code_before, tmp))
                 times["now"].append(run(now, code_now, tmp))
-            for i, measure in enumerate(("-X importtime, cumulative", "process wall clock")):
+            measures = ("-X importtime, cumulative", "process wall clock", "process CPU time")
+            for i, measure in enumerate(measures):
                 b = statistics.median(t[i] for t in times["before"])
                 n = statistics.median(t[i] for t in times["now"])
                 print(f"{label:28s} {b:8.3f}s {n:8.3f}s {n / b:10.2f}x   {measure}")
