@@ -325,8 +325,8 @@ def _codes(rows: np.ndarray) -> np.ndarray:
 
 def _probe_repeats(walk: _Walk, horizon: int, gen, owner: str) -> int:
     """1 if two independently seeded rollouts of a few sequences from a few starts agree."""
-    for snap in walk.snapshots[:4]:
-        for seq in gen.integers(walk.n_actions, size=(4, horizon)):
+    for snap in walk.snapshots[:8]:
+        for seq in gen.integers(walk.n_actions, size=(8, horizon)):
             first = _rollout(snap, seq, walk.start, gen, owner)
             if not np.array_equal(first, _rollout(snap, seq, walk.start, gen, owner)):
                 return _STOCHASTIC_REPEATS
@@ -384,8 +384,9 @@ def reach_control_information(
         Fixes the walk, the starts, the sequences, the rollouts' noise and the Monte Carlo.
     n_repeats : int >= 1, optional
         Rollouts per sequence (for the conditional term of a stochastic environment). Default:
-        1 if a probe (4 sequences from each of the first 4 starts, each rolled out twice with
-        fresh noise) finds every pair identical, else 8.
+        1 if a probe (8 random sequences from each of the first 8 starts, each rolled out
+        twice with fresh noise) finds every pair identical, else 8. The probe can miss rare
+        noise: give ``n_repeats`` for an environment known to be stochastic.
     n_transitions : int, optional
         Length of the random walk; default ``max(5000, 20 * n_starts)`` (the spread that
         standardises the observations is that of this walk: a short walk of an environment
