@@ -194,3 +194,23 @@ def test_imitation_bad_input(args, kwargs, error, match):
 def test_a_reference_of_another_domain_says_so():
     with pytest.raises(TypeError, match="reference of a MountainCarEnv"):
         ic.imitation(_grid, mountain_car_energy_pumping, n_states=2, rng=0)
+
+
+def test_the_mediated_reference_steps_as_the_world_frame_does():
+    """The reference swaps a copy's frame to ``world``: a push then moves as in a world env."""
+    import copy
+
+    from domains.mediated import FRAMES, MediatedInteractionEnv
+    from domains.references import mediated_scripted_world
+
+    for action in (1, 6, 11):
+        kw = dict(action_noise=0.0, scenario="single")
+        other = MediatedInteractionEnv(frame="disc_hook_goal", **kw)
+        world = MediatedInteractionEnv(frame="world", **kw)
+        other.reset(seed=3)
+        world.reset(seed=3)
+        swapped = copy.deepcopy(other)
+        swapped.frame = FRAMES["world"]
+        np.testing.assert_array_equal(swapped.step(action)[0], world.step(action)[0])
+    obs = mediated_scripted_world(copy.deepcopy(other))
+    assert obs.shape == other.observation_space.shape
