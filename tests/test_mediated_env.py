@@ -505,3 +505,18 @@ def test_a_bool_is_not_an_action(bad):
     with pytest.raises(ValueError, match="'action'"):
         action_meaning(bad)
     assert env.physics.read() == before and env._steps == 0  # nothing was executed
+
+
+def test_reseed_noise_makes_a_copy_draw_from_its_new_generator():
+    # reach_control_information replaces a copy's generators; the buffered uniforms must go too,
+    # or every rollout from one snapshot repeats the same action noise.
+    env = MediatedInteractionEnv(action_noise=0.5)
+    env.reset(seed=0)
+    env._uniform()  # fills the buffer from the old generator
+    stale, fresh = copy.deepcopy(env), copy.deepcopy(env)
+    for twin in (stale, fresh):
+        twin.np_random = np.random.default_rng(5)
+    fresh.reseed_noise(None)
+    expected = np.random.default_rng(5).random(4).tolist()
+    assert [fresh._uniform() for _ in range(4)] == expected
+    assert [stale._uniform() for _ in range(4)] != expected  # the old buffer, without the hook

@@ -367,6 +367,34 @@ solver_iterations
         return scenario, self._check_placement(*placement)
 
     # -- randomness -----------------------------------------------------------------------
+    def reseed_noise(self, generator) -> None:
+        """Discard the uniforms already drawn, after a copy's generator was replaced.
+
+        The action noise comes from a buffer of uniforms drawn from ``np_random`` ahead of
+        use, so a copy whose generator is replaced (as
+        :func:`infocontrol.reach_control_information` does for every rollout) would otherwise
+        repeat the original's noise until the buffer runs out. The next uniform comes from the
+        new ``np_random``; ``generator`` is not used (the caller has already replaced it).
+
+        Parameters
+        ----------
+        generator : numpy.random.Generator
+            The caller's generator (unused: the buffer refills from ``np_random``).
+
+        Examples
+        --------
+        >>> import copy, numpy as np
+        >>> from domains.mediated import MediatedInteractionEnv
+        >>> env = MediatedInteractionEnv()
+        >>> _ = env.reset(seed=0)
+        >>> twin = copy.deepcopy(env)
+        >>> twin.np_random = np.random.default_rng(5)
+        >>> twin.reseed_noise(None)
+        >>> twin._uniform() == np.random.default_rng(5).random()
+        True
+        """
+        self._uniforms, self._next_uniform = [], 0
+
     def _uniform(self) -> float:
         i = self._next_uniform
         if i >= len(self._uniforms):
