@@ -22,7 +22,8 @@ install: $(STAMP)
 reproduce: $(STAMP)
 	$(BIN)/python examples/reproduce_table1.py --scale quick --out results/quick
 
-test: $(STAMP)
+# The docs extra too: tests/test_docs_site.py drives chromium through Playwright.
+test: $(STAMP) $(DOCS_STAMP)
 	$(BIN)/python -m pytest -q
 
 $(DOCS_STAMP): $(STAMP)
