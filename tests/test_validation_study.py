@@ -287,11 +287,16 @@ def test_committed_study_is_complete_and_its_files_are_what_the_units_assemble_t
     assert [u for u in units if store.check(u) != "ok"] == []
     loaded = [store.load(u) for u in units]
     pred, learn = vs.assemble(protocol, units, loaded)
-    xr.testing.assert_identical(pred, xr.load_dataset(COMMITTED / "predictors.nc"))
+
+    def result(ds):  # the library version that assembled a file is a record, not a result
+        assert ds.attrs.pop("infocontrol_version")
+        return ds
+
+    xr.testing.assert_identical(result(pred), result(xr.load_dataset(COMMITTED / "predictors.nc")))
     # The worker time quoted by make_study counts each unit's own seconds once.
     hours = sum(float(ds["seconds"].max()) for ds in loaded) / 3600  # one value per unit
     assert f"took {hours:.2f} h of worker time" in (COMMITTED / "study.md").read_text()
-    xr.testing.assert_identical(learn, xr.load_dataset(COMMITTED / "learning.nc"))
+    xr.testing.assert_identical(result(learn), result(xr.load_dataset(COMMITTED / "learning.nc")))
     n_sets = sum(len(d["action_sets"]) for d in protocol["domains"].values())
     assert pred.sizes["action_set"] == n_sets == 49
 
