@@ -25,7 +25,7 @@ from infocontrol._validation import check_bool, check_int, check_option, check_o
 from infocontrol.control import STATE_WEIGHTS
 from infocontrol.discretize import VoronoiDiscretizer
 from infocontrol.estimators import ENTROPY_ESTIMATORS, MI_CORRECTIONS
-from infocontrol.exceptions import ResolutionWarning
+from infocontrol.exceptions import ResolutionWarning, UndersampledWarning
 from infocontrol.results import to_json
 from infocontrol.sampling import _n_distinct_rows, random_walk
 
@@ -53,6 +53,8 @@ _RESOLUTION_TOLERANCE = 0.25
 _RESOLUTION_FLOOR = 0.01
 # Parameters of a discretizer (at any depth of get_params) that set its number of cells.
 _CELL_COUNT_PARAMS = ("n_cells", "n_clusters")
+# method="exact" below this many transitions per state (median over runs) is warned about.
+_MIN_SAMPLES_PER_EXACT_STATE = 2.0
 _SEED_PARAMS = ("rng", "random_state")
 
 # Per-run variables: (long_name, units).
@@ -753,6 +755,18 @@ def _measure(
         ds.attrs["resolution"] = (
             "exact: one state label per distinct observation (Transitions.exact_labels), no cells"
         )
+        per_state = ds["mean_samples_per_state"].median("run")
+        if bool((per_state < _MIN_SAMPLES_PER_EXACT_STATE).any()):
+            worst = str(per_state.idxmin().item())
+            warnings.warn(
+                f"method='exact' labels every distinct observation as a state, but those of "
+                f"action set {worst!r} rarely repeat ({float(per_state.min()):.2f} transitions "
+                "per state): with about one sample per state the estimate is about 0 whatever "
+                "the control. These observations look continuous: use method='cells' (with "
+                "n_cells) or method='knn'.",
+                UndersampledWarning,
+                stacklevel=3,
+            )
     elif method == "knn":
         ds.attrs.update(
             quantity="the continuous M = I(A; S' | S) of the dynamics, no cells",
@@ -902,9 +916,10 @@ _SHARED_DOC = """
     method : {"auto", "exact", "cells", "knn"}, default="auto"
         What is measured (see Notes). ``exact``: one state label per distinct observation
         (:meth:`infocontrol.Transitions.exact_labels`), the control information of the
-        discrete MDP itself, no cells. ``cells``: Voronoi cells and counts (the reference
-        paper's method): control at the resolution of the cells, with its resolution stated
-        and checked (``check_resolution``). ``knn``:
+        discrete MDP itself, no cells (an ``UndersampledWarning`` when the observations
+        rarely repeat: fewer than 2 transitions per state). ``cells``: Voronoi cells and
+        counts (the reference paper's method): control at the resolution of the cells, with
+        its resolution stated and checked (``check_resolution``). ``knn``:
         :func:`infocontrol.knn_control_information` on the observations, the continuous
         M = I(A; S' | S) (``n_cells``, ``estimator``, ``correction``, ``discretizer`` and
         ``tessellation`` are unused; no cell variables). ``auto``: ``exact`` when every action
@@ -986,6 +1001,8 @@ def measure_control(
     -----
     ResolutionWarning
         A cell estimate that changes with the resolution (``check_resolution``).
+    UndersampledWarning
+        ``method="exact"`` on observations that rarely repeat (continuous ones).
 
     Notes
     -----

@@ -22,7 +22,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 import infocontrol as ic
-from infocontrol.exceptions import ResolutionWarning
+from infocontrol.exceptions import ResolutionWarning, UndersampledWarning
 from infocontrol.testing import FiniteMDPEnv
 from tests import naive
 
@@ -160,6 +160,13 @@ def test_auto_cuts_continuous_states_into_cells_and_needs_n_cells():
     grid = ic.measure_control(finite_mdp, n_transitions=1000, n_runs=1, rng=0,
                               discretizer=ic.GridDiscretizer(3), **_RUN)  # fmt: skip
     assert grid.attrs["method"] == "cells" and "discretizer" in grid.attrs["method_choice"]
+
+
+def test_exact_labels_of_continuous_observations_are_warned_about():
+    with pytest.warns(UndersampledWarning, match="'action_set' rarely repeat .*method='knn'"):
+        ds = ic.measure_control(small_moves, n_transitions=500, n_runs=1, method="exact", rng=0,
+                                **_RUN)  # fmt: skip
+    assert float(ds.mean_samples_per_state.max()) < 2
 
 
 # --- item 2: resolution made explicit ----------------------------------------------------------
