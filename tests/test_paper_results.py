@@ -49,8 +49,14 @@ def test_paper_scale_grid_is_complete(paper_grid):
 
 def test_assembled_files_are_what_the_units_assemble_to(paper_grid):
     results, (_, mi, learn, _) = paper_grid
-    assert mi.identical(xr.load_dataset(results / "mutual_information.nc"))
-    assert learn.identical(xr.load_dataset(results / "learning_curves.nc"))
+
+    def result(ds):  # the library version that assembled a file is a record, not a result
+        ds = ds.copy()
+        assert ds.attrs.pop("infocontrol_version")
+        return ds
+
+    assert result(mi).identical(result(xr.load_dataset(results / "mutual_information.nc")))
+    assert result(learn).identical(result(xr.load_dataset(results / "learning_curves.nc")))
 
 
 def test_committed_summary_is_recomputed_from_the_results(paper_grid):
