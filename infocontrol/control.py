@@ -21,6 +21,7 @@ from infocontrol._validation import (
     check_channel,
     check_int,
     check_labels,
+    check_not_masked,
     check_option,
     check_option_or_none,
     check_same_length,
@@ -129,7 +130,7 @@ def _label_column(x, name: str):
     """A one-column 2-D array of labels (e.g. ``random_walk``'s observations of a Discrete
     space, or a discretizer's ``transform``) as 1-D; wider arrays are refused with a hint."""
     if isinstance(x, np.ndarray) or hasattr(x, "__array__"):
-        arr = np.asarray(x)
+        arr = np.asarray(check_not_masked(x, name))
         if arr.ndim == 2 and arr.shape[1] == 1:
             return arr[:, 0]
         if arr.ndim == 2:
@@ -639,7 +640,7 @@ def _check_policy(policy, layout, n_actions, estimator, correction) -> np.ndarra
             "corrections assume actions sampled at their empirical frequencies); got "
             f"estimator={estimator!r}, correction={correction!r}."
         )
-    arr = np.asarray(policy)
+    arr = np.asarray(check_not_masked(policy, "policy"))
     if arr.ndim == 1:
         if arr.shape[0] != n_actions:
             raise ValueError(

@@ -21,7 +21,7 @@ from sklearn.utils.validation import validate_data
 
 from infocontrol._kernels import voronoi as _kern
 from infocontrol._random import as_generator
-from infocontrol._validation import check_finite_2d, check_float, check_int
+from infocontrol._validation import check_finite_2d, check_float, check_int, check_not_masked
 from infocontrol.exceptions import NotFittedError
 
 __all__ = ["VoronoiDiscretizer", "GridDiscretizer"]
@@ -101,6 +101,7 @@ def _check_X(estimator, X, *, reset: bool) -> np.ndarray:
     """``X`` as C-contiguous float64 of shape (n_samples, n_features), with scikit-learn's own
     checks and messages: 1-D, empty, complex, sparse or non-finite input, and (``reset=False``)
     a number of features other than ``n_features_in_``."""
+    check_not_masked(X, "X", owner=type(estimator).__name__)  # validate_data drops a mask
     X = validate_data(
         estimator, X, reset=reset, dtype=np.float64, accept_sparse=False, ensure_all_finite=True
     )

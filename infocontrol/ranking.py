@@ -10,7 +10,7 @@ import numpy as np
 from scipy import stats
 
 from infocontrol._random import as_generator
-from infocontrol._validation import check_float, check_int, check_same_length
+from infocontrol._validation import check_float, check_int, check_not_masked, check_same_length
 
 __all__ = ["RankCorrelation", "rank_correlation"]
 
@@ -146,8 +146,8 @@ def rank_correlation(
     >>> rc.exact, round(rc.p_value, 4)
     (True, 0.1361)
     """
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
+    x = np.asarray(check_not_masked(x, "x", owner="rank_correlation"), dtype=np.float64)
+    y = np.asarray(check_not_masked(y, "y", owner="rank_correlation"), dtype=np.float64)
     for name, v in (("x", x), ("y", y)):
         if v.ndim != 1:
             raise ValueError(f"'{name}' must be a 1-D array of scores; got shape {v.shape}.")
@@ -241,8 +241,8 @@ def ranks_within_error(scores, errors):
     >>> ranks.tolist(), groups.tolist()
     ([1.0, 2.5, 2.5, 4.0], [0, 1, 1, 2])
     """
-    scores = np.asarray(scores, dtype=float)
-    errors = np.asarray(errors, dtype=float)
+    scores = np.asarray(check_not_masked(scores, "scores"), dtype=float)
+    errors = np.asarray(check_not_masked(errors, "errors"), dtype=float)
     check_same_length(scores=scores, errors=errors)
     order = np.argsort(-scores, kind="stable")
     groups = np.empty(len(scores), dtype=np.int64)

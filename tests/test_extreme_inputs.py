@@ -98,15 +98,10 @@ PENDING = {
     ),
 }
 
+# PENDING: the wrappers that convert with np.asarray before the shared conversions (they now
+# call check_not_masked first); their results are estimators or tuples, so only refusal is tested.
 _PARAMS = [pytest.param(*CALLS[k], id=k) for k in CALLS] + [
-    pytest.param(
-        *PENDING[k],
-        id=k,
-        marks=pytest.mark.xfail(
-            strict=True, raises=AssertionError, reason="converts with np.asarray before the check"
-        ),
-    )
-    for k in PENDING
+    pytest.param(*PENDING[k], id=k) for k in PENDING
 ]
 
 
