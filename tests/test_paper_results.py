@@ -131,8 +131,6 @@ def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_pat
     # kNN MI units are extra units (the estimate list is part of their keys); make_paper.py
     # keeps the stored grid's table until all of them are there, then shows the knn column
     # with the same cell estimates.
-    import warnings
-
     from infocontrol.exceptions import UndersampledWarning
 
     out = tmp_path / "smoke"
@@ -144,8 +142,8 @@ def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_pat
         "smoke", out=str(out), jobs=1, progress=False, only="mi", mi_runs=1,
         estimates=(*cfg.estimates, "knn"),
     )  # fmt: skip
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UndersampledWarning)
+    # The smoke walks are short: kNN leaves out a few samples alone with their categorical values.
+    with pytest.warns(UndersampledWarning, match="were left out of the estimate"):
         rt.run(knn)  # one of the two MI runs: not yet
         assert "knn" not in make_paper.load_grid(out)[0].estimates
         rt.run(rt.dataclasses.replace(knn, mi_runs=cfg.mi_runs))
@@ -156,7 +154,8 @@ def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_pat
     assert learn.equals(plain[2])  # the data; the config attribute lists the estimates
     assert np.isfinite(mi.expected_mutual_information.sel(estimate="knn")).all()
     # verify_units finds the kNN units the same way and recomputes them
-    assert verify_units.main(["--results", str(out), "--knn", "--count", "1"]) == 0
+    with pytest.warns(UndersampledWarning, match="were left out of the estimate"):
+        assert verify_units.main(["--results", str(out), "--knn", "--count", "1"]) == 0
     with pytest.raises(SystemExit):
         verify_units.main(["--knn", "--study"])
 

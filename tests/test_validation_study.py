@@ -39,8 +39,12 @@ def _numbers(ds):
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory):
+    from infocontrol.exceptions import UndersampledWarning
+
     out = tmp_path_factory.mktemp("study-smoke")
-    res = vs.run("smoke", vs.Settings(out=str(out), jobs=1, progress=False))
+    # The smoke walks are short: kNN leaves out a few samples alone with their categorical values.
+    with pytest.warns(UndersampledWarning, match="were left out of the estimate"):
+        res = vs.run("smoke", vs.Settings(out=str(out), jobs=1, progress=False))
     return out, res
 
 
