@@ -208,9 +208,9 @@ def test_discussion_of_world_v2_quotes_the_committed_results():
     assert f"reaches {fsr.min():.0f}-{fsr.max():.0f}% with the fixed sparse" in text
     rbf_range = f"{rbf.min():.0f}-{rbf.max():.0f}%"
     assert f"five frames ({world:.0f}% in `world`) and {rbf_range} with" in text
-    best = v2.frame.values[int(v2.r_global.values.argmax())]
-    assert best == "disc_hook_goal" and v2.frame.values[int(v2.r_global.values.argmin())] == "world"
-    assert f"({v2.r_global.max():.1f} ± {v2.r_global_sem[int(v2.r_global.values.argmax())]:.1f};" in text
+    top, bottom = int(v2.r_global.values.argmax()), int(v2.r_global.values.argmin())
+    assert v2.frame.values[top] == "disc_hook_goal" and v2.frame.values[bottom] == "world"
+    assert f"({v2.r_global.max():.1f} ± {v2.r_global_sem[top]:.1f};" in text
     rho = [f"{x:+.2f}".replace("-", "−") for x in (v2.spearman.min(), v2.spearman.max())]
     assert f"lies between {rho[0]} and {rho[1]} for all seven" in text
     assert f"(exact p from {v2.p_value.min():.2f} to {v2.p_value.max():.2f})," in text
