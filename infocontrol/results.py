@@ -725,19 +725,35 @@ def _flock_fd(fd: int):
             fcntl.flock(fd, fcntl.LOCK_UN)
 
 
+def _open_first(path, flags) -> int | None:
+    """A descriptor of ``path`` opened with the first of ``flags`` that works, or None."""
+    for flag in flags:
+        try:
+            return os.open(path, flag, 0o644)
+        except OSError:
+            continue
+    return None
+
+
 @contextlib.contextmanager
-def _locked(directory):
-    """The store's lock: an exclusive flock on the directory itself (no lock file to leave)."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:  # gone, or a platform that cannot open directories: unlocked
-        yield False
-        return
+def _flock_open(fd: int):
+    """Hold an exclusive flock on the open ``fd`` for the block, then close it."""
     try:
         with _flock_fd(fd) as locked:
             yield locked
     finally:
         os.close(fd)
+
+
+@contextlib.contextmanager
+def _locked(directory):
+    """The store's lock: an exclusive flock on the directory itself (no lock file to leave)."""
+    fd = _open_first(directory, (os.O_RDONLY,))
+    if fd is None:  # gone, or a platform that cannot open directories: unlocked
+        yield False
+        return
+    with _flock_open(fd) as locked:
+        yield locked
 
 
 @contextlib.contextmanager
@@ -775,23 +791,9 @@ def output_lock(directory, *, name: str = "outputs"):
     (True, '| M |')
     """
     directory = Path(directory)
-    lock = directory / f".{name}.lock"
-    fd = None
-    for flags in (os.O_RDWR | os.O_CREAT, os.O_RDONLY):
-        try:
-            fd = os.open(lock, flags, 0o644)
-            break
-        except OSError:
-            continue
-    if fd is None:
-        with _locked(directory) as locked:
-            yield locked
-        return
-    try:
-        with _flock_fd(fd) as locked:
-            yield locked
-    finally:
-        os.close(fd)
+    fd = _open_first(directory / f".{name}.lock", (os.O_RDWR | os.O_CREAT, os.O_RDONLY))
+    with _locked(directory) if fd is None else _flock_open(fd) as locked:
+        yield locked
 
 
 @contextlib.contextmanager
