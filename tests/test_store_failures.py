@@ -277,6 +277,28 @@ def _grid(script, args):
     return vs.build_units(vs.load_protocol(), vs.SCALES[scale], settings.domains)
 
 
+def _sigterm_when(marker, command) -> bytes:
+    """Run ``command``, send it SIGTERM once ``marker`` exists, check it exits 143 (128 + 15),
+    and return its stderr."""
+    # A session of its own: whatever an interrupted start leaves is killed with the group.
+    proc = subprocess.Popen(command, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 143, proc.stderr.read().decode()
+        return proc.stderr.read()
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 @pytest.mark.parametrize("script", ["reproduce_table1", "validation_study"])
 def test_sigterm_while_stored_units_are_verified_is_recorded(tmp_path, script):
@@ -295,22 +317,12 @@ def test_sigterm_while_stored_units_are_verified_is_recorded(tmp_path, script):
     marker = tmp_path / "verifying"
     command = [sys.executable, str(tmp_path / "driver.py"), str(marker),
                str(ROOT / "examples" / f"{script}.py"), *args]  # fmt: skip
-    proc = subprocess.Popen(command, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        deadline = time.monotonic() + 240
-        while not marker.exists():
-            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
-            time.sleep(0.01)
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=120) == 143, proc.stderr.read().decode()
-    finally:
-        proc.kill()
-        proc.wait()
+    stderr = _sigterm_when(marker, command)
     (record,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert record["status"] == "terminated (SIGTERM)" and record["units"] == len(units)
     assert record["units_stored_before"] is None  # the signal came while they were counted
     assert record["units_computed"] == 0
-    assert b"terminated (SIGTERM)" in proc.stderr.read()
+    assert b"terminated (SIGTERM)" in stderr
 
 
 # While a Dask local cluster starts (2.5-4.5 s into --dask-local): the cluster's constructor
@@ -349,22 +361,7 @@ def test_sigterm_while_a_dask_local_cluster_starts_is_recorded(tmp_path, script)
     marker = tmp_path / "starting"
     command = [sys.executable, str(tmp_path / "driver.py"), str(marker),
                str(ROOT / "examples" / f"{script}.py"), *args]  # fmt: skip
-    # A session of its own: whatever the interrupted start leaves is killed with the group.
-    proc = subprocess.Popen(command, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 240
-        while not marker.exists():
-            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
-            time.sleep(0.01)
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=120) == 143, proc.stderr.read().decode()
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
+    _sigterm_when(marker, command)
     assert not (tmp_path / "started").exists()  # the signal came while the cluster started
     (record,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert record["status"] == "terminated (SIGTERM)" and record["units_computed"] == 0
