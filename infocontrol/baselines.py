@@ -267,7 +267,7 @@ def imitation(make_env, reference, *, n_states, rng, n_transitions=None, scale=N
     for i, (snap, obs) in enumerate(zip(walk.snapshots, walk.start_obs, strict=True)):
         env = snap.copy()
         _reseed(env, gen)
-        target = _flat(reference(env), f"{owner}'s reference")
+        target = _flat(reference(env), owner=f"{owner}'s reference")
         if target.size != obs.size:
             raise ValueError(
                 f"The 'reference' parameter of {owner} returned an observation of {target.size} "
@@ -277,7 +277,7 @@ def imitation(make_env, reference, *, n_states, rng, n_transitions=None, scale=N
         for a in range(walk.n_actions):
             env = snap.copy()
             _reseed(env, gen)
-            nexts[a] = _flat(env.step(walk.start + a)[0], owner)
+            nexts[a] = _flat(env.step(walk.start + a)[0], owner=owner)
         d = np.linalg.norm((nexts - target) / walk.scale, axis=1)
         best[i] = int(np.argmin(d))
         dist[i] = d[best[i]]

@@ -22,6 +22,7 @@ import xarray as xr
 from infocontrol._random import as_seed_sequence
 from infocontrol._validation import check_float, check_int, check_option
 from infocontrol.estimators import ENTROPY_ESTIMATORS
+from infocontrol.sampling import _flat
 
 __all__ = ["REACH_METHODS", "ReachControlInformation", "reach_control_information"]
 
@@ -53,21 +54,6 @@ def _check_factory(make_env, owner: str):
             f"{space!r}. Wrap continuous actions in infocontrol.DiscreteActionSet first."
         )
     return env, int(space.n), int(space.start)
-
-
-def _flat(obs, owner: str) -> np.ndarray:
-    try:
-        arr = np.asarray(obs, dtype=np.float64).ravel()
-    except (TypeError, ValueError) as err:
-        raise TypeError(
-            f"The environment of {owner} returned an observation that is not numeric: {obs!r}. "
-            "Flatten dict/tuple observations with gymnasium.wrappers.FlattenObservation."
-        ) from err
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(
-            f"The environment of {owner} returned a NaN or infinite observation: {arr}."
-        )
-    return arr
 
 
 class _Snapshot:
@@ -149,7 +135,7 @@ def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str, scale=N
     gen = np.random.default_rng(seed)
     when = np.sort(gen.choice(n_transitions, size=n_starts, replace=False))
     actions = gen.integers(n_actions, size=n_transitions)
-    obs = _flat(env.reset(seed=int(gen.integers(2**32)))[0], owner)
+    obs = _flat(env.reset(seed=int(gen.integers(2**32)))[0], owner=owner)
     if scale is not None:  # checked before the walk's work
         scale = _check_scale(scale, obs.size, owner)
     observations = np.empty((n_transitions, obs.size))
@@ -161,11 +147,11 @@ def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str, scale=N
             start_obs.append(obs)
             k += 1
         obs, _, terminated, truncated, _ = env.step(start + int(actions[t]))
-        obs = _flat(obs, owner)
+        obs = _flat(obs, owner=owner)
         if obs.size != observations.shape[1]:
             raise ValueError(f"The environment of {owner} changed its observation's size.")
         if terminated or truncated:
-            obs = _flat(env.reset()[0], owner)
+            obs = _flat(env.reset()[0], owner=owner)
     if scale is None:
         sd = observations.std(axis=0)
         scale = np.where(sd > 0, sd, 1.0)
@@ -182,7 +168,7 @@ def _rollout(snapshot, actions, start: int, gen, owner: str) -> np.ndarray:
         obs, _, terminated, _, _ = env.step(start + int(a))
         if terminated:
             break
-    return _flat(obs, owner)
+    return _flat(obs, owner=owner)
 
 
 # --- mixture information of Gaussian components ---------------------------------------------

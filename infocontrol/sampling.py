@@ -140,18 +140,20 @@ def _check_policy(policy, n_actions: int) -> np.ndarray | None:
     return p / p.sum()
 
 
-def _flat(obs, step: int) -> np.ndarray:
+def _flat(obs, step: int | None = None, *, owner: str | None = None) -> np.ndarray:
+    """``obs`` as a flat float64 array; a non-numeric or non-finite observation is refused,
+    naming the step of the walk or the function (``owner``) that met it."""
+    who = f"The environment of {owner}" if owner else "The environment"
+    at = "" if step is None else f" at step {step}"
     try:
         arr = np.asarray(obs, dtype=np.float64).ravel()
     except (TypeError, ValueError) as err:
         raise TypeError(
-            f"The environment returned an observation that is not numeric at step {step}: "
-            f"{obs!r}. Flatten dict/tuple observations with gymnasium.wrappers.FlattenObservation."
+            f"{who} returned an observation that is not numeric{at}: {obs!r}. Flatten "
+            "dict/tuple observations with gymnasium.wrappers.FlattenObservation."
         ) from err
     if not np.all(np.isfinite(arr)):
-        raise ValueError(
-            f"The environment returned a NaN or infinite observation at step {step}: {arr}."
-        )
+        raise ValueError(f"{who} returned a NaN or infinite observation{at}: {arr}.")
     return arr
 
 
