@@ -105,3 +105,28 @@ def test_command_arguments_parse(command, monkeypatch, capsys):
     out = capsys.readouterr()
     assert exit_.value.code in (0, None), out.err[-2000:]
     assert "usage:" in out.out
+
+
+LINK = re.compile(r"\]\(([^)\s]+)\)")  # markdown links and images: [text](target)
+INCLUDE = re.compile(r"^```\{include\} (\S+)", flags=re.M)  # MyST includes in the guide
+
+
+def test_the_readme_is_a_doorway():
+    # The README is short and points into the documentation, which holds the rest.
+    text = (ROOT / "README.md").read_text()
+    assert len(text) <= 12_000, len(text)
+    targets = set(LINK.findall(text))
+    assert {"docs/guide/own_environment.md", "docs/guide/validation_study.md"} <= targets
+
+
+@pytest.mark.parametrize("doc", [ROOT / "README.md", *GUIDE], ids=lambda p: p.name)
+def test_links_stay_inside_the_repository(doc):
+    # Every relative link, image and include names a file of this repository, none outside it.
+    text = doc.read_text()
+    assert "shared/" not in text
+    for target in LINK.findall(text) + INCLUDE.findall(text):
+        if re.match(r"[a-z]+:", target) or target.startswith("#"):
+            continue  # a web address or an anchor of the same page
+        path = (doc.parent / target.split("#")[0]).resolve()
+        assert path.is_relative_to(ROOT), f"{doc.name}: {target} is outside the repository"
+        assert path.exists(), f"{doc.name}: {target} does not exist"

@@ -335,6 +335,8 @@ def test_the_prose_reports_the_committed_analysis():
     for text in (status, readme):
         assert f"{f(pooled)} [" in text and f"p = {p_pooled:.2f}" in text
         assert f"{f(rhos['mediated'])}" in text and f"p = {p_mediated:.4f}" in text
+    summary = (ROOT / "README.md").read_text().split("**What the studies found.**")[1]
+    assert f"{f(pooled)} [" in summary and f"p = {p_pooled:.2f}" in summary
     found = readme.split("**What it found**")[1]
     for d in ("mountain_car", "acrobot", "gridworld"):
         assert f(rhos[d]) in found, d
