@@ -194,9 +194,10 @@ def test_readme_quotes_both_worlds_spearman_from_the_committed_tables():
         assert f"| {label} | {expected} |" in readme, label
     # README.md's summary quotes the plug-in's: the paper's estimator in both worlds.
     summary = (ROOT / "README.md").read_text().split("**What the studies found.**")[1]
+    summary = " ".join(summary.split()).replace("the calibrated world v2", "world v2")
     for t, world in zip(tables, ("world v1", "world v2"), strict=True):
         rho = f"{float(t.spearman.sel(estimate='plugin')):.2f}".replace("-", "−")
-        assert f"{rho} ({world}" in summary.replace("the calibrated world v2", "world v2"), world
+        assert f"{rho} ({world}" in summary, world
 
 
 def test_discussion_of_world_v2_quotes_the_committed_results():
