@@ -122,7 +122,8 @@ def test_validation_study_refuses_each_bad_setting_before_any_unit(
     assert not out.exists()
 
 
-def test_validation_study_run_checks_its_settings_too(tmp_path):
+def test_validation_study_run_checks_its_settings_too(tmp_path, monkeypatch):
+    monkeypatch.setattr(study, "make_executor", _no_run)  # a bad dask_local once hung here
     with pytest.raises(ValueError, match="'dask_local'"):
         vs.run("smoke", vs.Settings(out=str(tmp_path / "out"), dask_local=-2))
     with pytest.raises(ValueError, match="'scale'"):
@@ -215,7 +216,8 @@ def test_make_paper_refuses_a_directory_it_cannot_place_before_writing(
      (["--first", "500"], "--first"), (["--first", "-1"], "--first"),
      (["--first", "119", "--count", "2"], "--count")],
 )  # fmt: skip
-def test_verify_units_counts_are_argparse_values(capsys, bad, named):
+def test_verify_units_counts_are_argparse_values(capsys, monkeypatch, bad, named):
+    monkeypatch.setattr(verify_units, "run_unit", _no_run)  # --count -1 once recomputed 119
     n_mi = len([u for u in rt.build_units(rt.make_config("paper")) if u["kind"] != "learn"])
     assert n_mi == 120  # what the bounds above are about
     with pytest.raises(SystemExit) as exc:
