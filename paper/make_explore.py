@@ -10,16 +10,16 @@ written), and computes, per domain and predictor, the Spearman correlation of th
 mean predictor with their mean learning metric and a 95% interval from a hierarchical
 bootstrap: the action sets are resampled with replacement, then within every drawn set its
 predictor runs and its learning runs (independently), so that the interval says how much the
-correlation moves with other action sets of the same kind as well as with other runs. The
-exploration fixed its analysis with its settings, before any unit was computed: the bootstrap
-has 2,000 replicates seeded from ``SeedSequence(2026, spawn_key=(4, d))`` for domain d (the
-same for every predictor of a domain: the replicates are paired), and the pooled figure is the
-mean of the within-domain correlations over the domains where a predictor is defined, its
-interval from the mean of the domains' replicates. It is descriptive: no test, no p-value.
+correlation moves with other action sets of the same kind as well as with other runs. This
+analysis was committed (cd34d6c) while the first units were running, before any was read: the
+bootstrap has 2,000 replicates seeded from ``SeedSequence(2026, spawn_key=(4, d))`` for domain
+d (the same for every predictor of a domain: the replicates are paired), and the pooled figure
+is the mean of the within-domain correlations over the domains where a predictor is defined,
+its interval from the mean of the domains' replicates. It is descriptive: no test, no p-value.
 
 The generated block of ``paper/EXPLORATORY.md`` (between its ``generated:explore`` markers)
-is replaced; the text around it is kept (``--out`` to another file writes the block alone if
-the file does not exist).
+is replaced; the text around it is kept (a file without the markers gets a short header and
+the block).
 """
 
 from __future__ import annotations
