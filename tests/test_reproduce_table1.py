@@ -1,7 +1,6 @@
 """The reproduction of Table 1 (examples/reproduce_table1.py): outputs, resuming, executors."""
 
 import dataclasses
-import importlib.util
 import json
 import os
 import re
@@ -17,16 +16,14 @@ import pytest
 import scipy.stats
 import xarray as xr
 
+from tests.scripts import load_script
+
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "examples" / "reproduce_table1.py"
 
 
 def _load_script():
-    spec = importlib.util.spec_from_file_location("reproduce_table1", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["reproduce_table1"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script("reproduce_table1", SCRIPT, reuse=False)
 
 
 rt = _load_script()

@@ -2,7 +2,6 @@
 (exit 2, one line naming the option) before any unit runs or any file is written; the study
 engine warms the kernels up before its progress bar starts (issues 22 and 23)."""
 
-import importlib.util
 import json
 import shutil
 import sys
@@ -12,25 +11,14 @@ import pytest
 import xarray as xr
 
 from infocontrol import study
+from tests.scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "paper"
 
 
-def _script(name: str, path: Path):
-    """The script as a module (the one another test module loaded, if any)."""
-    module = sys.modules.get(name)
-    if module is not None and Path(module.__file__).resolve() == path.resolve():
-        return module
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-rt = _script("reproduce_table1", ROOT / "examples" / "reproduce_table1.py")
-vs = _script("validation_study", ROOT / "examples" / "validation_study.py")
+rt = load_script("reproduce_table1", ROOT / "examples" / "reproduce_table1.py")
+vs = load_script("validation_study", ROOT / "examples" / "validation_study.py")
 sys.path.insert(0, str(PAPER))
 import make_paper  # noqa: E402
 import verify_units  # noqa: E402

@@ -4,7 +4,6 @@ recomputes the units instead of returning the old numbers; the committed stores 
 digest of today's code (paper/stamp_units.py)."""
 
 import functools
-import importlib.util
 import json
 import os
 import subprocess
@@ -20,6 +19,7 @@ from infocontrol import study
 from infocontrol.exceptions import StoreWarning
 from infocontrol.results import OTHER_CODE, UNKNOWN_CODE, DamagedUnitError, UnitStore
 from infocontrol.study import code_digest
+from tests.scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,11 +44,7 @@ def unit(u):
 
 def _load(path: Path, name: str):
     """Import ``path`` as module ``name`` (a fresh module object each time)."""
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # workers and cloudpickle find it by name, as for a real module
-    spec.loader.exec_module(module)
-    return module
+    return load_script(name, path, reuse=False)
 
 
 def _study(tmp_path, source: str, name: str):

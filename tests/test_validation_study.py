@@ -1,6 +1,5 @@
 """The validation study (examples/validation_study.py, paper/make_study.py) and its protocol."""
 
-import importlib.util
 import json
 import math
 import subprocess
@@ -12,21 +11,14 @@ import pytest
 import xarray as xr
 
 from infocontrol.results import UnitStore
+from tests.scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 PROTOCOL = ROOT / "paper" / "study" / "protocol.json"
 PREREGISTRATION_COMMIT = "9be83ff"  # the commit that fixed the protocol before any result
 
 
-def _load(name, path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-vs = _load("validation_study", ROOT / "examples" / "validation_study.py")
+vs = load_script("validation_study", ROOT / "examples" / "validation_study.py")
 sys.path.insert(0, str(ROOT / "paper"))
 import make_study  # noqa: E402
 
@@ -200,7 +192,7 @@ def test_make_study_tables_are_deterministic(smoke):
 
 
 def test_knn_convergence_tabulates_the_estimate_beside_the_noise_free_truth(tmp_path, capsys):
-    conv = _load("knn_convergence", ROOT / "paper" / "study" / "knn_convergence.py")
+    conv = load_script("knn_convergence", ROOT / "paper" / "study" / "knn_convergence.py")
     assert conv.entropy_of_values([-1, 0, 1]) == pytest.approx(math.log(3))
     assert conv.entropy_of_values([-1, 0, 0, 0, 1]) == pytest.approx(
         -(0.6 * math.log(0.6) + 0.4 * math.log(0.2))
