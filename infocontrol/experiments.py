@@ -779,10 +779,11 @@ def _measure(
             categorical=json.dumps(categorical),
             bias_note=(
                 "the error bar is over runs and does not include the kNN estimator's bias, "
-                "measured with k=3 on systems of known M (docs/guide/cells_knn.md; examples/knn_regimes.py "
-                "--part errors) from -5.1% (11-D, N=2e4) to +3.4% (2-D, N=2e4), within 2.1% "
-                "at N=2e5; larger k is more biased, and deterministic dynamics converge "
-                "slowly (Acrobot: -30 to -34% at N=1e5, paper/study/knn_convergence.md)"
+                "measured with k=3 on systems of known M (docs/guide/cells_knn.md; "
+                "examples/knn_regimes.py --part errors) from -5.1% (11-D, N=2e4) to +3.4% "
+                "(2-D, N=2e4), within 2.1% at N=2e5; larger k is more biased, and "
+                "deterministic dynamics converge slowly (Acrobot: -30 to -34% at N=1e5, "
+                "paper/study/knn_convergence.md)"
             ),
         )
     else:
