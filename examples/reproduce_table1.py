@@ -391,6 +391,18 @@ def _work(cfg: Config, unit: dict, ds) -> tuple[float, float]:
     return steps, float(ds["seconds"].sum())
 
 
+def _require_draw_domain() -> None:
+    """Stop at once (SystemExit with what is missing) unless draw_domain.py can be imported."""
+    if str(HERE) not in sys.path:
+        sys.path.insert(0, str(HERE))
+    if importlib.util.find_spec("draw_domain") is None:
+        raise SystemExit(
+            f"{Path(__file__).name} needs draw_domain.py beside it (examples/draw_domain.py of "
+            f"the source checkout: it draws the figures world.png and frames.png); it is not in "
+            f"{HERE}. Copy it there, or run the script from the checkout's examples/."
+        )
+
+
 def run(cfg: Config, *, command: str = "") -> dict:
     """Run (or resume) the whole grid and write every output into ``cfg.out``.
 
@@ -458,18 +470,6 @@ def run(cfg: Config, *, command: str = "") -> dict:
     if not res.complete:
         return dict(partial=True, missing=res.missing, **done)
     return dict(partial=False, **res.outputs, **done)
-
-
-def _require_draw_domain() -> None:
-    """Stop at once (SystemExit with what is missing) unless draw_domain.py can be imported."""
-    if str(HERE) not in sys.path:
-        sys.path.insert(0, str(HERE))
-    if importlib.util.find_spec("draw_domain") is None:
-        raise SystemExit(
-            f"{Path(__file__).name} needs draw_domain.py beside it (examples/draw_domain.py of "
-            f"the source checkout: it draws the figures world.png and frames.png); it is not in "
-            f"{HERE}. Copy it there, or run the script from the checkout's examples/."
-        )
 
 
 # --------------------------------------------------------------------------------------------
