@@ -4,14 +4,15 @@ Each is a function ``reference(env) -> observation``: given a copy of a candidat
 environment at some state, the observation that a good controller with the domain's standard
 actions produces next. They step the *unwrapped* base environment with its own standard
 actions (the candidate's wrapper and table are bypassed), so the target is the same whatever the
-candidate, and the copy they get is discarded afterwards. Measured with the original action
-tables (seeds 0-9, by ``tests/test_baselines.py::test_references_solve_their_tasks``, which
-checks that each reaches its goal):
+candidate, and the copy they get is discarded afterwards.
+``tests/test_baselines.py::test_references_solve_their_tasks`` checks, with the original action
+tables and seeds 0-9, that each reaches its goal; the step counts below are those of its loops
+(counted, not asserted):
 
 - :func:`mountain_car_energy_pumping`: push with the velocity (force +-1 of MountainCar-v0);
-  reaches the goal in ~120 steps.
+  reaches the goal in 114-124 steps.
 - :func:`acrobot_swing_up`: torque +-1 with the second joint's velocity, which maximises the
-  rate tau * dtheta2 at which the torque adds energy; swings up in ~80-90 steps.
+  rate tau * dtheta2 at which the torque adds energy; swings up in 65-122 steps.
 - :func:`cartpole_linear`: push right (10 N) when 0.1 x + 0.5 x' + 10 theta + 2 theta' > 0;
   balances for the 500 steps.
 - :func:`gridworld_shortest_path`: one of the four moves along a shortest path to the goal

@@ -19,7 +19,8 @@ import xarray as xr
 from infocontrol._random import as_seed_sequence
 from infocontrol._validation import check_int
 from infocontrol.estimators import entropy
-from infocontrol.reach import _check_factory, _flat, _reseed, _walk
+from infocontrol.reach import _check_factory, _reseed, _walk
+from infocontrol.sampling import _flat
 
 __all__ = ["Imitation", "RandomPolicyReturn", "imitation", "random_policy_return"]
 

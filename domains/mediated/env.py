@@ -19,7 +19,16 @@ from gymnasium import spaces
 from .frames import FRAMES, PICKS, Frame, push_vector, salient_points
 from .physics import DISC, HOOK, PhysicsConfig, TablePhysics
 from .placement import PlacementMixin
-from .spec import _BUFFER, _HOOK_PICKS, _OBS_PICK, N_ACTIONS, SCENARIOS, WORLDS, action_meaning
+from .spec import (
+    _BUFFER,
+    _HOOK_PICKS,
+    _OBS_PICK,
+    N_ACTIONS,
+    SCENARIOS,
+    WORLDS,
+    _as_action,
+    action_meaning,
+)
 from .steptable import StepTableMixin, compiled_step, probe_step
 
 __all__ = ["MediatedInteractionEnv", "SCENARIOS", "N_ACTIONS", "WORLDS", "action_meaning"]
@@ -752,12 +761,3 @@ def _check_turn_picks(value):
     ):
         raise ValueError(message)
     return tuple(sorted(picks, key=_HOOK_PICKS.index))
-
-
-def _as_action(action) -> int:
-    if isinstance(action, bool | np.bool_):  # True is not action 1
-        return -1
-    try:
-        return operator.index(action)
-    except TypeError:
-        return -1

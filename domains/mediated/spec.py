@@ -10,6 +10,8 @@ import math
 import operator
 from types import MappingProxyType
 
+import numpy as np
+
 from .frames import PICKS
 
 __all__ = ["SCENARIOS", "N_ACTIONS", "WORLDS", "action_meaning"]
@@ -71,11 +73,7 @@ def action_meaning(action: int) -> tuple[str, str]:
     >>> action_meaning(1 + 4 * 2 + 3)
     ('corner', '-e2')
     """
-    try:
-        # True is not action 1, though operator.index takes it
-        a = -1 if isinstance(action, bool) else operator.index(action)
-    except TypeError:
-        a = -1
+    a = _as_action(action)
     if not 0 <= a < N_ACTIONS:
         raise ValueError(
             f"The 'action' parameter of action_meaning must be an int in the range [0, 16]. "
@@ -84,3 +82,13 @@ def action_meaning(action: int) -> tuple[str, str]:
     if a == 0:
         return "center", "rest"
     return PICKS[1 + (a - 1) // 4], _DIRECTIONS[(a - 1) % 4]
+
+
+def _as_action(action) -> int:
+    """``action`` as an int, or -1 for anything that is not an action number's type."""
+    if isinstance(action, bool | np.bool_):  # True is not action 1, though operator.index takes it
+        return -1
+    try:
+        return operator.index(action)
+    except TypeError:
+        return -1
