@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import infocontrol as ic
+from infocontrol.testing import FiniteMDPEnv
 
 gen = np.random.default_rng(0)
 n_states, n_actions = 40, 4
@@ -23,17 +24,9 @@ for s in range(n_states):
         reach = gen.choice(n_states, size=5, replace=False)
         P[s, a, reach] = gen.dirichlet(np.ones(5))
 
-
-def entropy(p):
-    p = p[p > 0]
-    return -(p * np.log(p)).sum()
-
-
-# With uniformly random actions and states, M_s = H(mean_a p(.|s,a)) - mean_a H(p(.|s,a)).
-exact = np.mean(
-    [entropy(P[s].mean(axis=0)) - np.mean([entropy(P[s, a]) for a in range(n_actions)])
-     for s in range(n_states)]
-)
+# With uniformly random actions and states, M_s = H(mean_a p(.|s,a)) - mean_a H(p(.|s,a)),
+# averaged with equal weights over the states.
+exact = FiniteMDPEnv(P).exact_control_information(state_weights="uniform")
 
 sizes = [200, 500, 1_000, 2_000, 5_000, 10_000, 20_000, 50_000]
 estimates = {"plugin": [], "grassberger": [], "jackknife": []}
