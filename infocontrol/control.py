@@ -129,7 +129,7 @@ class _Layout:
 def _label_column(x, name: str):
     """A one-column 2-D array of labels (e.g. ``random_walk``'s observations of a Discrete
     space, or a discretizer's ``transform``) as 1-D; wider arrays are refused with a hint."""
-    if isinstance(x, np.ndarray) or hasattr(x, "__array__"):
+    if hasattr(x, "__array__"):  # an ndarray, a masked array, a DataFrame column...
         arr = np.asarray(check_not_masked(x, name))
         if arr.ndim == 2 and arr.shape[1] == 1:
             return arr[:, 0]

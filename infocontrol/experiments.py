@@ -180,11 +180,6 @@ def _fit_discretizer(template, X: np.ndarray, seed: np.random.SeedSequence, cell
     return disc.fit(X)
 
 
-def _capped(counts: dict, n_distinct: int) -> dict:
-    """Cell counts above the number of distinct observations, capped to it."""
-    return {k: min(v, n_distinct) for k, v in counts.items()}
-
-
 def _coarse(counts: dict) -> dict | None:
     """The resolution check's cell counts, or None when there is nothing to check."""
     if not counts or min(counts.values()) < _MIN_CHECKED_CELLS:
@@ -251,13 +246,26 @@ def _factory_description(names, owner: str) -> dict:
     return {n: f"The factory of action set {n!r} in the 'envs' parameter of {owner}" for n in names}
 
 
-class _Shared:
-    """A tessellation fitted once for all action sets and runs (``tessellation="shared"``),
-    with the resolution check's coarse one and the cell counts used."""
+class _Cells:
+    """A fitted tessellation, the resolution check's coarse one (or None) and the cell
+    counts used: one per run, or one for all (``tessellation="shared"``)."""
 
     def __init__(self, fine, coarse, counts, coarse_counts):
         self.fine, self.coarse = fine, coarse
         self.counts, self.coarse_counts = counts, coarse_counts
+
+
+def _fit_cells(template, X: np.ndarray, seed: np.random.SeedSequence, check: bool) -> _Cells:
+    """Fit ``template`` to ``X`` with its cell counts capped to the distinct rows of ``X``
+    (noted in the result's attrs) and, with ``check``, the coarse tessellation too."""
+    counts = _cell_counts(template)
+    if counts:
+        distinct = _n_distinct_rows(X)
+        counts = {k: min(v, distinct) for k, v in counts.items()}
+    fine = _fit_discretizer(template, X, seed, counts)
+    coarse_counts = _coarse(counts) if check else None
+    coarse = None if coarse_counts is None else _fit_discretizer(template, X, seed, coarse_counts)
+    return _Cells(fine, coarse, counts, coarse_counts)
 
 
 class _RunUnit:
@@ -266,7 +274,7 @@ class _RunUnit:
     def __init__(self, factories, discretizer, shared, where=None):
         self.factories = factories
         self.discretizer = discretizer
-        self.shared = shared  # a _Shared for tessellation="shared", else None
+        self.shared = shared  # a _Cells for tessellation="shared", else None
         self.where = where or {n: f"The factory of action set {n!r}" for n in factories}
 
     def __call__(self, config: dict) -> xr.Dataset:
@@ -305,20 +313,11 @@ class _RunUnit:
 
         X = np.vstack([tr.observations, tr.next_observations])
         n = len(tr)
-        coarse_counts = None
-        if self.shared is not None:
-            disc, coarse = self.shared.fine, self.shared.coarse
-            counts, coarse_counts = self.shared.counts, self.shared.coarse_counts
-        else:
-            counts = _cell_counts(self.discretizer)
-            if counts and max(counts.values()) > (distinct := _n_distinct_rows(X)):
-                counts = _capped(counts, distinct)  # noted in the result's attrs
-            disc = _fit_discretizer(self.discretizer, X, disc_seed, counts)
-            coarse = None
-            if config.get("resolution_check"):
-                coarse_counts = _coarse(counts)
-                if coarse_counts is not None:
-                    coarse = _fit_discretizer(self.discretizer, X, disc_seed, coarse_counts)
+        cells = self.shared or _fit_cells(
+            self.discretizer, X, disc_seed, bool(config.get("resolution_check"))
+        )
+        disc, coarse = cells.fine, cells.coarse
+        counts, coarse_counts = cells.counts, cells.coarse_counts
         s = _cell_labels(disc, tr.observations)
         s_next = _cell_labels(disc, tr.next_observations)
         # Without a cell count anywhere: the labels' range (as control_information's default).
@@ -407,17 +406,7 @@ def _shared_tessellation(factories, names, template, n_transitions, policy, seed
             "tessellation='shared' needs the same observation size for every action set; got "
             f"{sorted(widths)}. Use tessellation='per_run'."
         )
-    X = np.vstack(walks)
-    fit_seed = seed.spawn(1)[0]
-    counts = _cell_counts(template)
-    if counts and max(counts.values()) > (distinct := _n_distinct_rows(X)):
-        counts = _capped(counts, distinct)
-    fine = _fit_discretizer(template, X, fit_seed, counts)
-    coarse_counts = _coarse(counts) if check else None
-    coarse = None
-    if coarse_counts is not None:
-        coarse = _fit_discretizer(template, X, fit_seed, coarse_counts)
-    return _Shared(fine, coarse, counts, coarse_counts)
+    return _fit_cells(template, np.vstack(walks), seed.spawn(1)[0], check)
 
 
 def _summaries(values: np.ndarray):

@@ -70,19 +70,15 @@ def _column_exponents(block: np.ndarray, common: bool = False) -> np.ndarray:
 
 def _scaled(block: np.ndarray, standardize: bool, gen: np.random.Generator) -> np.ndarray:
     """Each column divided by its standard deviation (if asked), plus 1e-10-scale jitter."""
+    # Squares of values beyond 2**511 overflow and those below 2**-537 underflow: the
+    # deviation is taken of the column times a power of two (exact; 2**0 inside
+    # [2**-400, 2**400], where nothing is copied), then scaled back.
     exponents = _column_exponents(block)
-    if exponents.any():
-        # Squares of values beyond 2**511 overflow and those below 2**-537 underflow: the
-        # deviation is taken of the column times a power of two (exact), then scaled back.
-        unit = np.ldexp(block, -exponents)
-        sd = unit.std(axis=0)
-        sd = np.where(sd > 0, sd, 1.0)
-        out = unit / sd if standardize else block.copy()  # = block / (sd * 2**k), exactly
-        sd = np.ldexp(sd, exponents)
-    else:
-        sd = block.std(axis=0)
-        sd = np.where(sd > 0, sd, 1.0)
-        out = block / sd if standardize else block.copy()
+    unit = np.ldexp(block, -exponents) if exponents.any() else block
+    sd = unit.std(axis=0)
+    sd = np.where(sd > 0, sd, 1.0)
+    out = unit / sd if standardize else block.copy()  # = block / (sd * 2**k), exactly
+    sd = np.ldexp(sd, exponents)
     jitter_scale = _JITTER if standardize else _JITTER * sd
     out += jitter_scale * gen.standard_normal(block.shape)
     return np.ascontiguousarray(out)
