@@ -247,10 +247,32 @@ class RunLog:
         return False
 
 
+@contextlib.contextmanager
+def _flock_fd(fd: int):
+    """Hold an exclusive flock on ``fd`` for the block (if the platform and file system can).
+
+    A flock belongs to the open file: the kernel releases it when the holder closes it or
+    dies, however it dies (SIGKILL included), so no dead process ever holds it.
+    """
+    try:
+        import fcntl
+    except ImportError:  # Windows: no flock; nothing is locked
+        yield False
+        return
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # waits; Ctrl-C or SIGTERM still interrupt the wait
+        locked = True
+    except OSError:  # a file system without flock (some network mounts)
+        locked = False
+    try:
+        yield locked
+    finally:
+        if locked:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+
+
 def _append_line(path: Path, data: bytes) -> OSError | None:
     """Append ``data`` to ``path`` whole, or not at all; the error if it could not be."""
-    from infocontrol.results import _flock_fd  # the store's lock helper (imports xarray)
-
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from infocontrol._longrun import deferred_signals
+from infocontrol._longrun import _alive, _flock_fd, deferred_signals
 
 __all__ = [
     "DamagedUnitError",
@@ -649,8 +649,6 @@ def _owner_alive(pid: int) -> bool:
         return True
     if os.name == "nt":  # os.kill(pid, 0) would end the process there: rely on the age rule
         return True
-    from infocontrol._longrun import _alive
-
     return _alive(pid)
 
 
@@ -699,30 +697,6 @@ def clean_temporary(directory, *, max_age: float = _STALE_SECONDS) -> int:
             except OSError:  # gone already, or a directory of that name: not ours
                 pass
     return removed
-
-
-@contextlib.contextmanager
-def _flock_fd(fd: int):
-    """Hold an exclusive flock on ``fd`` for the block (if the platform and file system can).
-
-    A flock belongs to the open file: the kernel releases it when the holder closes it or
-    dies, however it dies (SIGKILL included), so no dead process ever holds it.
-    """
-    try:
-        import fcntl
-    except ImportError:  # Windows: no flock; the renames stay atomic, only unpaired
-        yield False
-        return
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX)  # waits; Ctrl-C or SIGTERM still interrupt the wait
-        locked = True
-    except OSError:  # a file system without flock (some network mounts)
-        locked = False
-    try:
-        yield locked
-    finally:
-        if locked:
-            fcntl.flock(fd, fcntl.LOCK_UN)
 
 
 def _open_first(path, flags) -> int | None:
