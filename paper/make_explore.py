@@ -205,13 +205,15 @@ def render(results: Path, study_dir: Path = STUDY) -> str:
         lines += [f"**Partial:** {', '.join(missing)} not finished; the tables cover "
                   f"{', '.join(d for d in ep.ORDER if d not in missing)} only.", ""]  # fmt: skip
     res = analyse(ds, study_dir)
+    learn_runs = "/".join(str(n) for n in sorted({res["table"][d][1].shape[1]
+                                                 for d in res["domains"]}))  # fmt: skip
     lines += [
         "**Exploratory: within-domain Spearman rho of each predictor with the first study's "
         "learning metric** (action-set means; 95% interval of a hierarchical bootstrap that "
         f"resamples the action sets, then the runs within each: {n_runs} predictor runs and "
-        "10 learning runs per set; 2,000 replicates). A larger value of a predictor predicts "
-        "better learning when rho > 0; for imitation fidelity (0 = perfect) and H(A*), "
-        "agreement with learning is rho < 0.",
+        f"{learn_runs} learning runs per set; {N_BOOTSTRAP:,} replicates). A larger value of a "
+        "predictor predicts better learning when rho > 0; for imitation fidelity (0 = perfect) "
+        "and H(A*), agreement with learning is rho < 0.",
         "",
         "| predictor | " + " | ".join(f"{d} ({res['table'][d][1].shape[0]})"
                                       for d in res["domains"]) + " | pooled mean |",
@@ -230,7 +232,7 @@ def render(results: Path, study_dir: Path = STUDY) -> str:
               "bootstrap replicates. The first study's primary M is `knn` except in the "
               "gridworld (`grassberger`), as pre-registered.", ""]  # fmt: skip
     lines += ["**Exploratory: per action set** (mean ± SEM over runs; learning = the first "
-              "study's area under the greedy-evaluation curve, 10 runs; M in nats)", "",
+              f"study's area under the greedy-evaluation curve, {learn_runs} runs; M in nats)", "",
               "| action set | learning | " + " | ".join(LABELS[n] for n in res["names"]) + " |",
               "|---|---|" + "---|" * len(res["names"])]  # fmt: skip
     for d in res["domains"]:
