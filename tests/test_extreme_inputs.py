@@ -66,10 +66,10 @@ CALLS = {
     "empowerment next_states": (lambda m: ic.empowerment(LABELS, ACTIONS, m(NEXT)), "next_states"),
 }
 
-# Entry points that convert with np.asarray before any check of infocontrol._validation: they
-# need a call of check_not_masked in infocontrol/discretize.py (_check_X), control.py
-# (_label_column, the policy) and ranking.py, which another helper owns in this session.
-PENDING = {
+# Entry points that convert with np.asarray (or scikit-learn's validate_data) before the shared
+# conversions of infocontrol._validation: each calls check_not_masked itself first
+# (discretize._check_X, control._label_column and the policy, ranking.rank_correlation).
+WRAPPERS = {
     "VoronoiDiscretizer.fit X": (lambda m: ic.VoronoiDiscretizer(n_cells=4).fit(m(X)), "X"),
     "VoronoiDiscretizer.fit_predict X": (
         lambda m: ic.VoronoiDiscretizer(n_cells=4).fit_predict(m(X)),
@@ -98,10 +98,9 @@ PENDING = {
     ),
 }
 
-# PENDING: the wrappers that convert with np.asarray before the shared conversions (they now
-# call check_not_masked first); their results are estimators or tuples, so only refusal is tested.
+# The wrappers' results are estimators or tuples, so only their refusal is tested.
 _PARAMS = [pytest.param(*CALLS[k], id=k) for k in CALLS] + [
-    pytest.param(*PENDING[k], id=k) for k in PENDING
+    pytest.param(*WRAPPERS[k], id=k) for k in WRAPPERS
 ]
 
 
