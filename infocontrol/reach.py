@@ -109,7 +109,6 @@ def _reseed(env, gen: np.random.Generator) -> None:
 class _Walk:
     snapshots: list  # _Snapshot of the environment before each chosen step
     start_obs: np.ndarray  # (n_starts, d) observations at the snapshots
-    observations: np.ndarray  # (n_transitions, d) every observation before a step of the walk
     scale: np.ndarray  # (d,) spread of each dimension under the walk (1 where constant)
     n_actions: int
     start: int  # action_space.start
@@ -155,7 +154,7 @@ def _walk(make_env, n_starts: int, n_transitions: int, seed, owner: str, scale=N
     if scale is None:
         sd = observations.std(axis=0)
         scale = np.where(sd > 0, sd, 1.0)
-    return _Walk(snapshots, np.array(start_obs), observations, scale, n_actions, start)
+    return _Walk(snapshots, np.array(start_obs), scale, n_actions, start)
 
 
 def _rollout(snapshot, actions, start: int, gen, owner: str) -> np.ndarray:
