@@ -293,7 +293,7 @@ def compare_predictors(
     sem = np.full_like(mean, np.nan)
     if n_runs > 1:
         sem = value.std(axis=2, ddof=1) / math.sqrt(n_runs)
-    rank = np.stack([rankdata(-sign[0, j, 0] * mean[:, j]) for j in range(len(names))], axis=1)
+    rank = rankdata(-sign[..., 0] * mean, axis=0)  # per predictor, over the action sets
     signed = sign * value
     diff = signed[:, None, :, :, None] - signed[None, :, :, None, :]  # (set, versus, pred, r, r)
     beats = (diff > 0).mean(axis=(3, 4)) + 0.5 * (diff == 0).mean(axis=(3, 4))
