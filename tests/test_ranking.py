@@ -6,7 +6,7 @@ from scipy import stats
 
 from infocontrol import rank_correlation
 
-# /work/shared/DOMAIN.md, the paper's Table 1: R_global of learning and M(S, A_i) in nats.
+# The paper's Table 1 (Fleer & Ritter, ICANN 2017): R_global of learning and M(S, A_i) in nats.
 R_GLOBAL = [1183.25, 650.54, 547.02, 472.00, 235.93, 135.96]
 MUTUAL_INFORMATION = [1.8147, 1.7786, 1.7581, 1.8038, 1.7645, 1.7364]
 

@@ -119,14 +119,31 @@ def test_the_readme_is_a_doorway():
     assert {"docs/guide/own_environment.md", "docs/guide/validation_study.md"} <= targets
 
 
+# The folder beside the repository that a user does not have, spelled in two parts so that
+# this file does not match itself.
+OUTSIDE = "shared" + "/"
+
 @pytest.mark.parametrize("doc", [ROOT / "README.md", *GUIDE], ids=lambda p: p.name)
 def test_links_stay_inside_the_repository(doc):
     # Every relative link, image and include names a file of this repository, none outside it.
     text = doc.read_text()
-    assert "shared/" not in text
+    assert OUTSIDE not in text
     for target in LINK.findall(text) + INCLUDE.findall(text):
         if re.match(r"[a-z]+:", target) or target.startswith("#"):
             continue  # a web address or an anchor of the same page
         path = (doc.parent / target.split("#")[0]).resolve()
         assert path.is_relative_to(ROOT), f"{doc.name}: {target} is outside the repository"
         assert path.exists(), f"{doc.name}: {target} does not exist"
+
+
+def test_no_tracked_file_points_outside_the_repository():
+    # A user has only the repository: the domain's specification is docs/guide/mediated.md.
+    import subprocess
+
+    try:
+        files = subprocess.run(["git", "ls-files", "*.md", "*.py", "*.rst", "*.toml"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout")
+    hits = [f for f in files if OUTSIDE in (ROOT / f).read_text(errors="replace")]
+    assert hits == []
