@@ -420,8 +420,8 @@ def reach_control_information(
     coincident effects but far apart in between. Measured on a one-dimensional linear system
     at resolutions 0.01-0.3 and horizons 1 and 3 (``python benchmarks/bench_predictors.py
     --accuracy``: 8 starts, truth by 10^6 draws of the exact densities), the midpoint errs by
-    up to +27% (+9 to +27% from resolution 0.03 on), Monte Carlo by at most 1.2% where M_n >=
-    0.1 nats and 3.9% at M_n = 0.045: hence ``"auto"`` is Monte Carlo.
+    up to +30%, Monte Carlo by at most 0.6% where M_n >= 0.1 nats and by 8.8% at
+    M_n = 0.009 (run of 2026-12-18): hence ``"auto"`` is Monte Carlo.
 
     M_n <= n log |A|, and, by data processing, a coarser resolution or noisier dynamics never
     add control (in expectation). Each start's value is the information of its rollouts: with
