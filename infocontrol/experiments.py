@@ -635,7 +635,8 @@ def _measure(
         template = VoronoiDiscretizer(n_cells) if discretizer is None else discretizer
     else:
         template = None
-    n_cells_key = 0 if method == "knn" and n_cells is None else n_cells
+    # The n_cells of the stored configurations: 0 for exact labels and for kNN without one.
+    n_cells_key = 0 if method == "exact" or (method == "knn" and n_cells is None) else n_cells
     check = method == "cells" and check_resolution
 
     shared = None
@@ -659,7 +660,7 @@ def _measure(
                     "action_set": name,
                     "factory": digest,
                     "n_transitions": n_transitions,
-                    "n_cells": n_cells_key if method != "exact" else 0,
+                    "n_cells": n_cells_key,
                     "estimator": estimator,
                     "correction": correction,
                     "state_weights": state_weights,
@@ -711,7 +712,7 @@ def _measure(
     config = {
         "action_sets": names,
         "n_transitions": n_transitions,
-        "n_cells": n_cells_key if method != "exact" else 0,
+        "n_cells": n_cells_key,
         "n_runs": n_runs,
         "estimator": estimator,
         "correction": correction,
