@@ -1,0 +1,149 @@
+"""The second, confirmatory study (issue 25): its pre-registration, its generated action sets
+and its runner (paper/study2/, paper/run_study2.py)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "paper"))
+sys.path.insert(0, str(ROOT / "paper" / "study2"))
+import design  # noqa: E402
+import run_study2 as rs  # noqa: E402
+
+from infocontrol.results import UnitStore  # noqa: E402
+
+PREREG = ("paper/study2/protocol.json", "paper/study2/preregistration.md")
+RESULTS = "paper/results/study2"
+
+
+def _git(*args) -> str:
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                          check=True).stdout.strip()  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def history():
+    try:
+        shallow = _git("rev-parse", "--is-shallow-repository")
+    except (OSError, subprocess.CalledProcessError) as exc:
+        pytest.skip(f"no git history here ({exc})")
+    if shallow == "true":
+        pytest.skip("a shallow clone: the pre-registration's commit may not be in it")
+    return True
+
+
+def test_the_committed_protocol_is_what_the_design_draws():
+    # The generated sets, the primaries and the predicted signs, recomputed from their seeds
+    # and from the first study's committed data.
+    assert design.PROTOCOL.read_text() == design.render(design.build_protocol())
+
+
+def test_the_preregistration_is_unchanged_since_its_commit_and_precedes_every_result(history):
+    first = _git("log", "--diff-filter=A", "--format=%H", "--", PREREG[0]).splitlines()
+    assert len(first) == 1, first
+    prereg = first[0]
+    # both files were added in that commit and neither changed since (in history or on disk)
+    for path in PREREG:
+        assert _git("log", "--diff-filter=A", "--format=%H", "--", path) == prereg, path
+        assert _git("log", "--format=%H", f"{prereg}..HEAD", "--", path) == "", path
+        assert _git("diff", prereg, "--", path) == "", path
+    for commit in _git("log", "--format=%H", "--", RESULTS).splitlines():
+        ancestor = subprocess.run(["git", "merge-base", "--is-ancestor", prereg, commit],
+                                  cwd=ROOT).returncode  # fmt: skip
+        assert ancestor == 0 and commit != prereg, f"{commit} holds results before {prereg}"
+
+
+def test_the_generated_sets_follow_their_rules():
+    protocol = json.loads(design.PROTOCOL.read_text())
+    sets = {d: protocol["domains"][d]["action_sets"] for d in design.DOMAINS}
+    assert sum(len(s) for s in sets.values()) >= 100 and min(map(len, sets.values())) >= 12
+    frames = sets["mediated"]
+    assert len(frames) >= 30
+    assert sum(len(f) == 2 for f in frames.values()) == design.N_FRAMES[2]
+    assert all(len(set(f)) == len(f) for f in frames.values())
+    for d, (key, standard) in design.STANDARD.items():
+        for spec in sets[d].values():
+            values = np.array(spec[key])
+            assert 2 <= values.size <= 7 and set(spec) <= {key, "noise"}
+            big = np.abs(values[values != 0]) / standard
+            assert np.all((big >= 0.25 * 0.9999) & (big <= 4 * 1.0001)), (d, spec)
+    sizes = [len(s["moves"]) for s in sets["gridworld"].values()]
+    assert sorted(set(sizes)) == list(design.GRID_STRATA)
+    assert all(sizes.count(k) == design.GRID_PER_STRATUM for k in design.GRID_STRATA)
+    pool = {tuple(m) for m in design.GRID_POOL}
+    for spec in sets["gridworld"].values():
+        moves = [tuple(m) for m in spec["moves"]]
+        assert len(set(moves)) == len(moves) and set(moves) <= pool
+
+
+def test_the_primary_rule_keeps_one_member_of_a_family_and_needs_an_interval_off_zero():
+    def res(pooled):  # a fake exploratory analysis: one domain, the replicates as given
+        names = list(pooled)
+        per = {("d", n): (float(np.mean(r)), None, np.asarray(r, float), 3)
+               for n, r in pooled.items()}  # fmt: skip
+        return {"names": names, "per": per, "domains": ["d"]}
+
+    up, wide, down = (
+        np.linspace(0.2, 0.6, 101),
+        np.linspace(-0.2, 0.6, 101),
+        -np.linspace(0.1, 0.5, 101),
+    )
+    assert design.choose_primaries(res({"M_1": up, "M_4": up + 0.1}), ["d"]) == ["M_4"]
+    assert design.choose_primaries(res({"M_4": wide}), ["d"]) == []
+    # imitation agrees with learning when negative
+    assert design.choose_primaries(res({"imitation": down, "M_4": up}), ["d"]) == [
+        "M_4",
+        "imitation",
+    ]
+    assert design.choose_primaries(res({"imitation": -down}), ["d"]) == []
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study2")
+    argv = ["--scale", "smoke", "--out", str(out), "--domains", "gridworld", "cartpole",
+            "--no-progress"]  # fmt: skip
+    assert rs.main(argv) == 0
+    return out
+
+
+def test_a_smoke_run_stores_every_kind_of_unit_with_sound_values(smoke):
+    protocol = rs.load_protocol()
+    units = rs.build_units(protocol, rs.SCALES["smoke"], ("gridworld", "cartpole"))
+    kinds = [u["kind"] for u in units]
+    # 2 domains x 3 sets x (2 predictor runs x 2 kinds + 2 learners x 2 runs)
+    assert len(units) == 2 * 3 * (2 * 2 + 2 * 2) and set(kinds) == {"mi", "explore", "learn"}
+    store = UnitStore(smoke / "units")
+    assert all(store.check(u) == "ok" for u in units)
+    pred, learn = rs.assemble(units, [store.load(u) for u in units])
+    assert pred.sizes["predictor"] == 14 and pred.sizes["run"] == 2
+    assert np.isfinite(pred["predictor_value"].sel(predictor="M_4").values).all()
+    assert list(learn["learner"].values) == ["A", "B"]
+    assert np.isfinite(learn["mean_return"].values).all()
+
+
+def test_learning_runs_of_the_two_learners_are_seeded_apart_and_reproducibly(smoke):
+    protocol = rs.load_protocol()
+    units = [u for u in rs.build_units(protocol, rs.SCALES["smoke"], ("cartpole",))
+             if u["kind"] == "learn" and u["run"] == 0 and u["action_set"] == "t00"]  # fmt: skip
+    assert {u["learner_name"] for u in units} == {"tiles_lambda", "tiles_one_step"}
+    again = rs.run_unit(units[0])
+    stored = UnitStore(smoke / "units").load(units[0])
+    np.testing.assert_array_equal(again["mean_return"].values, stored["mean_return"].values)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--scale", "smoke", "--out", "/tmp/x", "--jobs", "0"], "--jobs"),
+    (["--scale", "quick"], "--out"),
+    (["--scale", "huge", "--out", "/tmp/x"], "--scale"),
+    (["--scale", "smoke", "--out", "/tmp/x", "--domains", "pong"], "--domains"),
+])  # fmt: skip
+def test_bad_command_lines_are_usage_errors(argv, message, capsys):
+    with pytest.raises(SystemExit) as exc:
+        rs.main(argv)
+    assert exc.value.code == 2 and message in capsys.readouterr().err
