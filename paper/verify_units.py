@@ -4,6 +4,7 @@
     python paper/verify_units.py --results paper/results/paper-v2 --kind learn --count 2
     python paper/verify_units.py --study [--domain gridworld] --kind learn --count 2
     python paper/verify_units.py --knn --count 2      # the MI units with the kNN estimate
+    python paper/verify_units.py --study2 --kind explore --count 2    # the second study's
     python paper/verify_units.py --kind all --against results/rerun   # a rerun's units instead
 
 Each selected unit of the grid of ``examples/reproduce_table1.py`` is run again from its
@@ -12,7 +13,8 @@ unit stored under ``paper/results/<scale>/units`` (committed for the paper scale
 ``--results DIR`` (a directory named like the grid: ``paper-v2`` is world v2 at the paper scale);
 every variable but the timings must be identical, and the stored file must match its digest.
 With ``--study`` the units are those of the validation study (``examples/validation_study.py``,
-its grid at the scale its ``runs.jsonl`` records) under ``paper/results/study`` or ``--results``.
+its grid at the scale its ``runs.jsonl`` records) under ``paper/results/study`` or ``--results``;
+with ``--study2`` those of the second study (``paper/run_study2.py``, ``paper/results/study2``).
 Use it after changing a kernel that should not change results (a faster algorithm, threads), or
 on a new machine. ``--against DIR`` recomputes nothing: it compares the stored units with those
 another run of the same grid wrote to ``DIR/units`` (``reproduce_table1.py --out DIR``, e.g. a
@@ -38,6 +40,7 @@ from pathlib import Path
 PAPER = Path(__file__).resolve().parent
 sys.path.insert(0, str(PAPER.parent))
 sys.path.insert(0, str(PAPER.parent / "examples"))
+sys.path.insert(0, str(PAPER))
 
 import reproduce_table1 as rt1  # noqa: E402
 import validation_study as vs  # noqa: E402
@@ -75,10 +78,14 @@ def main(argv=None) -> int:
                         help="directory to check instead, named <scale>[-<world>]")  # fmt: skip
     parser.add_argument("--study", action="store_true",
                         help="the validation study's units (default paper/results/study)")
-    parser.add_argument("--domain", default=None, help="with --study: one domain's units only")
+    parser.add_argument("--study2", action="store_true",
+                        help="the second study's units (default paper/results/study2)")
+    parser.add_argument("--domain", default=None,
+                        help="with --study or --study2: one domain's units only")
     parser.add_argument("--knn", action="store_true",
                         help="the grid's MI units with the kNN estimate added (issue 13)")
-    parser.add_argument("--kind", default="mi", choices=["mi", "learn", "all"])
+    parser.add_argument("--kind", default="mi", choices=["mi", "explore", "learn", "all"],
+                        help="explore: the second study's units of the issue-24 predictors")
     parser.add_argument("--first", type=int_at_least(0), default=0,
                         help="index of the first unit (0)")  # fmt: skip
     parser.add_argument("--count", type=int_at_least(1), default=None,
@@ -86,11 +93,16 @@ def main(argv=None) -> int:
     parser.add_argument("--against", type=Path, default=None,
                         help="compare with another run's --out DIR instead")  # fmt: skip
     args = parser.parse_args(argv)
-    if args.domain is not None and not args.study:
-        parser.error("--domain needs --study")
-    if args.knn and args.study:
+    if args.study and args.study2:
+        parser.error("--study and --study2 are alternatives (the first or the second study)")
+    if args.domain is not None and not (args.study or args.study2):
+        parser.error("--domain needs --study or --study2")
+    if args.knn and (args.study or args.study2):
         parser.error("--knn is for a Table 1 grid (the study's units hold their kNN estimate)")
-    results = args.results or PAPER / "results" / ("study" if args.study else args.scale)
+    if args.kind == "explore" and not args.study2:
+        parser.error("--kind explore needs --study2 (only the second study has such units)")
+    default = "study" if args.study else "study2" if args.study2 else args.scale
+    results = args.results or PAPER / "results" / default
     directory = results / "units"
     if not directory.is_dir():  # UnitStore would create it, and make_paper.py then sees a grid
         print(f"{directory}: no stored units to verify")
@@ -111,6 +123,17 @@ def main(argv=None) -> int:
         scale = vs.SCALES[json.loads(log[-1])["scale"]]
         units = vs.build_units(protocol, scale, domains=(args.domain,) if args.domain else ())
         compute = vs.run_unit
+    elif args.study2:
+        import run_study2 as rs
+
+        protocol = rs.load_protocol()
+        if args.domain is not None and args.domain not in protocol["domains"]:
+            parser.error(f"--domain must be one of {', '.join(protocol['domains'])}; "
+                         f"got {args.domain!r}")  # fmt: skip
+        log = (results / "runs.jsonl").read_text().splitlines()
+        scale = rs.SCALES[json.loads(log[-1])["scale"]]
+        units = rs.build_units(protocol, scale, domains=(args.domain,) if args.domain else ())
+        compute = rs.run_unit
     else:
         cfg = rt1.results_config(results)
         if args.knn:  # extra MI units, keyed apart by their estimate list (as make_paper finds)
@@ -118,7 +141,9 @@ def main(argv=None) -> int:
         units = rt1.build_units(cfg)
         compute = run_unit
     if args.kind != "all":
-        units = [u for u in units if (u["kind"] == "learn") == (args.kind == "learn")]
+        # "mi": every unit that is not learning (a Table 1 grid's shared-cells units too)
+        units = [u for u in units if u["kind"] == args.kind
+                 or (args.kind == "mi" and u["kind"] not in ("learn", "explore"))]  # fmt: skip
     if args.first >= len(units):  # else "0 of 0 units identical" would pass
         parser.error(f"argument --first: must be below the {len(units)} selected units; "
                      f"got {args.first}")  # fmt: skip

@@ -17,6 +17,9 @@ import run_study2 as rs  # noqa: E402
 
 from infocontrol.results import UnitStore  # noqa: E402
 
+# The smoke scale's walks are tiny by design: the estimators' warnings about them are expected.
+pytestmark = pytest.mark.filterwarnings("ignore::infocontrol.exceptions.UndersampledWarning")
+
 PREREG = ("paper/study2/protocol.json", "paper/study2/preregistration.md")
 RESULTS = "paper/results/study2"
 
@@ -147,3 +150,71 @@ def test_bad_command_lines_are_usage_errors(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
         rs.main(argv)
     assert exc.value.code == 2 and message in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------
+# The analysis (paper/make_study2.py)
+# --------------------------------------------------------------------------------------------
+import make_study2 as ms  # noqa: E402
+
+
+def test_learning_is_the_mean_of_the_two_learners_z_scores():
+    a, b = np.array([1.0, 2.0, 3.0]), np.array([10.0, 10.0, 10.0])  # b constant: adds 0
+    z = (a - a.mean()) / a.std()
+    np.testing.assert_allclose(ms.combined(a, b), z / 2)
+    both = ms.combined(np.stack([a, a]), np.stack([a, 2 * a]))  # rows are replicates
+    np.testing.assert_allclose(both, np.stack([z, z]))
+
+
+def test_partial_spearman_removes_a_shared_covariate():
+    rng = np.random.default_rng(0)
+    c = rng.standard_normal(40)
+    x, y = c + 0.01 * rng.standard_normal(40), c + 0.01 * rng.standard_normal(40)
+    assert stats_spearman(x, y) > 0.9
+    assert abs(ms._partial(x, y, [c])) < 0.5  # what is left is noise
+    # without a covariate it is Spearman's rho
+    assert ms._partial(x, y, []) == pytest.approx(stats_spearman(x, y))
+
+
+def stats_spearman(x, y):
+    from scipy import stats
+
+    return float(stats.spearmanr(x, y).statistic)
+
+
+@pytest.fixture(scope="module")
+def smoke_all(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study2_all")
+    assert rs.main(["--scale", "smoke", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_the_analysis_of_a_complete_smoke_run_has_every_table(smoke_all):
+    text, ds = ms.render(smoke_all, figures=False)
+    for heading in ("**Confirmatory hypotheses**", "**The ceiling", "**Secondary",
+                    "**Partial Spearman", "**Generalisation", "**Per action set**"):  # fmt: skip
+        assert heading in text, heading
+    assert text.count("| H1a |") == text.count("| H1b |") == text.count("| H2 |") == 1
+    assert "Partial:" not in text
+    assert set(ds["domain"].values) == set(rs.ORDER)
+    # the per-domain numbers in the dataset are the table's
+    rho = ds["spearman"].sel(domain="cartpole", predictor="M_4").item()
+    row = next(line for line in text.splitlines() if line.startswith("| M_4 (σ 0.1) |"))
+    cell = row.split("|")[1 + 1 + rs.ORDER.index("cartpole")]
+    assert cell.strip().startswith("undefined") if np.isnan(rho) else f"{rho:+.2f}" in cell
+
+
+def test_the_analysis_is_reproducible_and_waits_for_every_domain(smoke, smoke_all):
+    assert ms.render(smoke_all, figures=False)[0] == ms.render(smoke_all, figures=False)[0]
+    partial, _ = ms.render(smoke, figures=False)  # gridworld and cartpole only
+    assert "**Partial:** mountain_car, acrobot, mediated not finished" in partial
+    assert "**Confirmatory hypotheses**" not in partial
+
+
+def test_the_generated_block_is_what_make_study2_computes_from_the_committed_units():
+    results = rs.OUT
+    if not (results / "runs.jsonl").exists():
+        assert ms.generated_block(ms.DOC).strip() == "", "a block without committed units"
+        return
+    text, _ = ms.render(results, figures=False)
+    assert ms.generated_block(ms.DOC) == text
