@@ -370,6 +370,17 @@ def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]
                      f"{_f(c['split_half']['A'])} | {_f(c['split_half']['B'])} | "
                      + " | ".join(frac) + " |")  # fmt: skip
     lines.append("")
+    # -- every predictor as a fraction of its domain's ceiling
+    lines += ["**Every predictor as a fraction of its domain's ceiling** (its rho with learning "
+              "divided by the learners' agreement, A vs B)", "", head + " |", rule]  # fmt: skip
+    for p in PREDICTORS:
+        cells = []
+        for d in domains:
+            r, agree = res[d]["per"][p], res[d]["ceiling"]["agreement"]
+            ok = r is not None and np.isfinite(agree) and abs(agree) > 1e-9
+            cells.append(f"{r['rho'] / agree:+.2f}" if ok else "–")
+        lines.append(f"| {LABELS[p]} | " + " | ".join(cells) + " |")
+    lines.append("")
     # -- predicted signs
     lines += ["**Secondary: each predictor's predicted sign** (from `protocol.json`; "
               "✓ as predicted, ✗ opposite; one-sided permutation p in the predicted direction, "
