@@ -14,7 +14,8 @@ its result depends on (parameters and seed key), mapped by a function of one uni
 - :func:`combine` assembles finished units into one dataset;
 - :func:`correlation_over_runs`, :func:`pooled_spearman` and :func:`holm` are the rank
   statistics of a study that compares predictors of an outcome across items and domains, with
-  uncertainty from resampling the runs behind every item;
+  uncertainty from resampling the runs behind every item; :func:`hierarchical_spearman`
+  resamples the items as well;
 - :func:`config_parser` builds a command line from a dataclass of settings and its presets.
 
 Nothing here knows a domain: ``examples/reproduce_table1.py`` and
@@ -37,6 +38,7 @@ from concurrent.futures import Executor
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -55,6 +57,7 @@ __all__ = [
     "correlation_over_runs",
     "executor_name",
     "grid",
+    "hierarchical_spearman",
     "holm",
     "make_executor",
     "pooled_spearman",
@@ -716,6 +719,115 @@ def correlation_over_runs(
             rho_ci = tuple(float(q) for q in np.quantile(boot[ok], [alpha, 1 - alpha]))
             tau_ci = tuple(float(q) for q in np.quantile(tau_b[ok], [alpha, 1 - alpha]))
     return RunCorrelation(rho, tau, rho_ci, tau_ci, p_two, p_greater, exact, n, boot)
+
+
+class HierarchicalSpearman(NamedTuple):
+    """Result of :func:`hierarchical_spearman` (see there); unpacks as ``rho, ci, replicates``."""
+
+    spearman: float
+    ci: tuple
+    bootstrap: np.ndarray
+
+
+def hierarchical_spearman(
+    predictor,
+    outcome,
+    *,
+    n_bootstrap: int = 2000,
+    confidence: float = 0.95,
+    rng=None,
+) -> HierarchicalSpearman:
+    """Spearman of the items' means, with an interval that resamples the items and their runs.
+
+    Parameters
+    ----------
+    predictor : array_like of shape (n_items, n_runs_predictor)
+        E.g. the M estimate of each action set in each of its independent MI runs.
+    outcome : array_like of shape (n_items, n_runs_outcome)
+        E.g. the learning metric of each action set in each learning run.
+    n_bootstrap : int, default=2000
+        Replicates of a two-level bootstrap: draw n_items items with replacement, then, within
+        each drawn item, its predictor runs and its outcome runs (independently) with
+        replacement, and recompute the Spearman of the resampled means.
+    confidence : float, default=0.95
+        Coverage of the percentile interval.
+    rng : None, int, SeedSequence or Generator
+        The items are drawn first, then the outcome runs, then the predictor runs: two
+        predictors of the same items and outcome given the same seed share their resampled
+        items and outcome runs (paired replicates).
+
+    Returns
+    -------
+    HierarchicalSpearman
+        A named tuple ``(spearman, ci, bootstrap)``: the Spearman rho of the item means (NaN if
+        either is constant over items); the percentile interval of the replicates that are
+        defined (NaN if none is); the ``n_bootstrap`` replicates, NaN where a resample is
+        constant (e.g. one item drawn n_items times), for pooling across domains by averaging.
+
+    Raises
+    ------
+    ValueError
+        Arrays that are not 2-D, different numbers of items, fewer than 3 items, NaN or
+        infinite values, ``n_bootstrap`` < 1 or ``confidence`` outside (0, 1).
+    TypeError
+        A non-integer ``n_bootstrap`` or an ``rng`` that is not a seed.
+
+    See Also
+    --------
+    correlation_over_runs : the same rho with an interval over runs only, and p-values.
+
+    Notes
+    -----
+    The interval of :func:`correlation_over_runs` says how much the correlation moves with
+    other runs of the same items (measurement noise); this one also says how much it moves with
+    other items of the same kind, so it is wider, and much wider with few items. A duplicated
+    item ties with itself in both rankings. The interval is descriptive: there is no p-value.
+    Time and memory O(n_bootstrap n_items (n_runs_predictor + n_runs_outcome)).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from infocontrol.study import hierarchical_spearman
+    >>> x = np.arange(5.0)[:, None] + np.zeros((5, 3))       # runs identical within an item
+    >>> rho, ci, _ = hierarchical_spearman(x, x[:, :2], n_bootstrap=200, rng=0)
+    >>> rho, ci
+    (1.0, (1.0, 1.0))
+    >>> y = np.array([1.0, 3.0, 2.0, 5.0, 4.0])[:, None] + np.zeros((5, 2))
+    >>> res = hierarchical_spearman(x, y, n_bootstrap=200, rng=0)
+    >>> res.spearman, res.ci[0] < res.spearman <= res.ci[1], res.bootstrap.shape
+    (0.8, True, (200,))
+    """
+    owner = "hierarchical_spearman"
+    x = _check_runs(predictor, "predictor", owner)
+    y = _check_runs(outcome, "outcome", owner)
+    if x.shape[0] != y.shape[0]:
+        raise ValueError(
+            f"The 'predictor' and 'outcome' parameters of {owner} must have the same number of "
+            f"items (rows); got {x.shape[0]} and {y.shape[0]}."
+        )
+    n = x.shape[0]
+    if n < 3:
+        raise ValueError(f"At least 3 items are needed for a rank correlation; got {n}.")
+    n_bootstrap = check_int(n_bootstrap, "n_bootstrap", low=1, owner=owner)
+    confidence = check_float(
+        confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True, owner=owner
+    )
+    from infocontrol._random import as_generator
+
+    gen = as_generator(rng, owner)
+    items = gen.integers(n, size=(n_bootstrap, n))
+    ry = gen.integers(y.shape[1], size=(n_bootstrap, n, y.shape[1]))
+    rx = gen.integers(x.shape[1], size=(n_bootstrap, n, x.shape[1]))
+    by = y[items[..., None], ry].mean(-1)
+    bx = x[items[..., None], rx].mean(-1)
+    rho = float(_spearman(x.mean(1)[None], y.mean(1)[None])[0])
+    reps = _spearman(bx, by)
+    ok = reps[np.isfinite(reps)]
+    alpha = (1.0 - confidence) / 2.0
+    ci = (
+        tuple(float(q) for q in np.quantile(ok, [alpha, 1 - alpha])) if ok.size else (math.nan,) * 2
+    )
+    return HierarchicalSpearman(rho, ci, reps)
 
 
 @dataclass(frozen=True)

@@ -7,15 +7,16 @@ Reads the units of ``paper/explore_predictors.py`` (a domain enters once all its
 stored; the text says which are missing), the first study's committed learning metric and its
 primary M (``paper/results/study``: ``learning.nc``, ``predictors.nc``; nothing there is
 written), and computes, per domain and predictor, the Spearman correlation of the action sets'
-mean predictor with their mean learning metric and a 95% interval from a hierarchical
-bootstrap: the action sets are resampled with replacement, then within every drawn set its
-predictor runs and its learning runs (independently), so that the interval says how much the
-correlation moves with other action sets of the same kind as well as with other runs. This
-analysis was committed (cd34d6c) while the first units were running, before any was read: the
-bootstrap has 2,000 replicates seeded from ``SeedSequence(2026, spawn_key=(4, d))`` for domain
-d (the same for every predictor of a domain: the replicates are paired), and the pooled figure
-is the mean of the within-domain correlations over the domains where a predictor is defined,
-its interval from the mean of the domains' replicates. It is descriptive: no test, no p-value.
+mean predictor with their mean learning metric and a 95% interval from a hierarchical bootstrap
+(``infocontrol.study.hierarchical_spearman``): the action sets are resampled with replacement,
+then within every drawn set its predictor runs and its learning runs (independently), so that
+the interval says how much the correlation moves with other action sets of the same kind as
+well as with other runs. This analysis was committed (cd34d6c) while the first units were
+running, before any was read: the bootstrap has 2,000 replicates seeded from
+``SeedSequence(2026, spawn_key=(4, d))`` for domain d (the same for every predictor of a
+domain: the replicates are paired), and the pooled figure is the mean of the within-domain
+correlations over the domains where a predictor is defined, its interval from the mean of the
+domains' replicates. It is descriptive: no test, no p-value.
 
 The generated block of ``paper/EXPLORATORY.md`` (between its ``generated:explore`` markers)
 is replaced; the text around it is kept (a file without the markers gets a short header and
@@ -32,7 +33,6 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
-from scipy import stats
 
 PAPER = Path(__file__).resolve().parent
 ROOT = PAPER.parent
@@ -45,6 +45,7 @@ import validation_study as vs  # noqa: E402
 
 from infocontrol import study  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
+from infocontrol.study import hierarchical_spearman  # noqa: E402 (study2 uses it here)
 
 STUDY = PAPER / "results" / "study"
 DOC = PAPER / "EXPLORATORY.md"
@@ -62,62 +63,6 @@ LABELS = {
     "policy_complexity_grassberger": "H(A*) Grassberger",
 }
 MARK = ("<!-- generated:explore -->", "<!-- /generated:explore -->")
-
-
-def hierarchical_spearman(x, y, *, n_bootstrap=N_BOOTSTRAP, confidence=0.95, rng=None):
-    """Spearman of the items' means, with a hierarchical bootstrap interval.
-
-    Parameters
-    ----------
-    x, y : array_like of shape (n_items, n_runs_x) and (n_items, n_runs_y)
-        Predictor and outcome runs of each item (action set).
-    n_bootstrap : int
-        Replicates: draw n_items items with replacement, then, within each drawn item, its x
-        runs and its y runs with replacement; the Spearman of the resampled means.
-    confidence : float
-    rng : None, int, SeedSequence or Generator
-        The items are drawn first, then the y runs, then the x runs: two predictors of the same
-        items and outcome given the same seed share their resampled items and outcomes.
-
-    Returns
-    -------
-    rho : float
-        Spearman of the means (NaN if either is constant over items).
-    ci : tuple of float
-        Percentile interval of the replicates that are defined (NaN if none).
-    replicates : ndarray of shape (n_bootstrap,)
-        NaN where a resample is constant (e.g. one item drawn n times).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> x = np.arange(5.0)[:, None] + np.zeros((5, 3))       # runs identical within an item
-    >>> rho, ci, _ = hierarchical_spearman(x, x[:, :2], n_bootstrap=200, rng=0)
-    >>> rho, ci
-    (1.0, (1.0, 1.0))
-    """
-    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    gen = np.random.default_rng(rng)
-    n = x.shape[0]
-    items = gen.integers(n, size=(n_bootstrap, n))
-    ry = gen.integers(y.shape[1], size=(n_bootstrap, n, y.shape[1]))
-    rx = gen.integers(x.shape[1], size=(n_bootstrap, n, x.shape[1]))
-    by = y[items[..., None], ry].mean(-1)
-    bx = x[items[..., None], rx].mean(-1)
-    rho = _spearman_rows(x.mean(1)[None], y.mean(1)[None])[0]
-    reps = _spearman_rows(bx, by)
-    ok = reps[np.isfinite(reps)]
-    alpha = (1 - confidence) / 2
-    ci = tuple(float(q) for q in np.quantile(ok, [alpha, 1 - alpha])) if ok.size else (np.nan,) * 2
-    return float(rho), ci, reps
-
-
-def _spearman_rows(a, b):
-    ra, rb = stats.rankdata(a, axis=1), stats.rankdata(b, axis=1)
-    ra, rb = ra - ra.mean(1, keepdims=True), rb - rb.mean(1, keepdims=True)
-    den = np.sqrt((ra * ra).sum(1) * (rb * rb).sum(1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(den > 0, (ra * rb).sum(1) / np.where(den > 0, den, 1), np.nan)
 
 
 def load(results: Path):
@@ -158,7 +103,10 @@ def analyse(ds, study_dir: Path = STUDY) -> dict:
             if not np.all(np.isfinite(x)) or np.all(m == m[0]):
                 per[d, name] = None
                 continue
-            per[d, name] = (*hierarchical_spearman(x, y, rng=seed), len(keys))
+            per[d, name] = (
+                *hierarchical_spearman(x, y, n_bootstrap=N_BOOTSTRAP, rng=seed),
+                len(keys),
+            )
         table[d] = (keys, y, xs, primary)
     pooled = {}
     for name in names:

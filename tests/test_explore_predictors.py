@@ -7,7 +7,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scipy import stats
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "paper"))
@@ -88,36 +87,12 @@ def test_the_script_rejects_bad_settings_before_any_unit(tmp_path, capsys):
     assert not (tmp_path / "units").exists()
 
 
-def test_hierarchical_bootstrap_resamples_the_items_as_well_as_the_runs():
-    # Runs identical within every item: a bootstrap over runs alone would give the observed
-    # rho in every replicate; resampling the items moves it.
-    means = np.array([1.0, 3.0, 2.0, 5.0, 4.0, 6.0])
-    x = np.arange(6.0)[:, None] + np.zeros((6, 3))
-    y = means[:, None] + np.zeros((6, 10))
-    rho, ci, reps = make_explore.hierarchical_spearman(x, y, n_bootstrap=500, rng=0)
-    assert rho == pytest.approx(stats.spearmanr(x.mean(1), y.mean(1)).statistic)
-    assert ci[0] < rho <= ci[1] and ci[1] - ci[0] > 0.2
-    assert np.isfinite(reps).mean() > 0.9
-    # Items in perfect order without run noise: every replicate is 1 (a duplicated item ties
-    # in both); runs that cross their neighbours' move it: the runs are resampled too.
-    ordered = np.arange(6.0)[:, None] + np.zeros((6, 10))
-    assert make_explore.hierarchical_spearman(x, ordered, n_bootstrap=500, rng=0)[1] == (1, 1)
-    crossing = x + np.array([-1.5, 0.0, 1.5])  # run means still in order, single runs not
-    low, high = make_explore.hierarchical_spearman(crossing, ordered, n_bootstrap=500, rng=0)[1]
-    assert low < 1 and high == 1
+def test_make_explore_uses_the_library_bootstrap():
+    # Its tests are in tests/test_study_statistics.py; paper/study2/design.py calls it by
+    # this name.
+    from infocontrol.study import hierarchical_spearman
 
-
-def test_hierarchical_bootstrap_pairs_predictors_given_one_seed():
-    rng = np.random.default_rng(2)
-    y = rng.normal(size=(8, 10))
-    x = rng.normal(size=(8, 3))
-    # Doubling a predictor (exact in floating point) ranks its means alike: with one seed, the
-    # same replicates.
-    a = make_explore.hierarchical_spearman(x, y, n_bootstrap=300, rng=5)[2]
-    b = make_explore.hierarchical_spearman(2 * x, y, n_bootstrap=300, rng=5)[2]
-    np.testing.assert_array_equal(a, b)
-    c = make_explore.hierarchical_spearman(2 * x, y, n_bootstrap=300, rng=6)[2]
-    assert not np.array_equal(a, c)
+    assert make_explore.hierarchical_spearman is hierarchical_spearman
 
 
 def test_committed_exploratory_text_is_what_make_explore_generates():

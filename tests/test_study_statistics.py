@@ -1,4 +1,5 @@
-"""The study engine's rank statistics: correlation_over_runs, pooled_spearman, holm."""
+"""The study engine's rank statistics: correlation_over_runs, pooled_spearman,
+hierarchical_spearman, holm."""
 
 import itertools
 
@@ -7,7 +8,13 @@ import pytest
 from scipy import stats
 
 import infocontrol as ic
-from infocontrol.study import correlation_over_runs, holm, pooled_spearman
+from infocontrol.study import (
+    HierarchicalSpearman,
+    correlation_over_runs,
+    hierarchical_spearman,
+    holm,
+    pooled_spearman,
+)
 
 
 def _naive_p_greater(x, y):
@@ -117,6 +124,99 @@ def test_bad_counts_name_the_parameter():
         correlation_over_runs(x, x, n_bootstrap=-1)
     with pytest.raises(ValueError, match="confidence"):
         correlation_over_runs(x, x, confidence=1.0)
+
+
+def test_hierarchical_bootstrap_resamples_the_items_as_well_as_the_runs():
+    # Runs identical within every item: a bootstrap over runs alone would give the observed
+    # rho in every replicate; resampling the items moves it.
+    means = np.array([1.0, 3.0, 2.0, 5.0, 4.0, 6.0])
+    x = np.arange(6.0)[:, None] + np.zeros((6, 3))
+    y = means[:, None] + np.zeros((6, 10))
+    rho, ci, reps = hierarchical_spearman(x, y, n_bootstrap=500, rng=0)
+    assert rho == pytest.approx(stats.spearmanr(x.mean(1), y.mean(1)).statistic)
+    assert ci[0] < rho <= ci[1] and ci[1] - ci[0] > 0.2
+    assert np.isfinite(reps).mean() > 0.9
+    # Items in perfect order without run noise: every replicate is 1 (a duplicated item ties
+    # in both); runs that cross their neighbours' move it: the runs are resampled too.
+    ordered = np.arange(6.0)[:, None] + np.zeros((6, 10))
+    assert hierarchical_spearman(x, ordered, n_bootstrap=500, rng=0)[1] == (1, 1)
+    crossing = x + np.array([-1.5, 0.0, 1.5])  # run means still in order, single runs not
+    low, high = hierarchical_spearman(crossing, ordered, n_bootstrap=500, rng=0)[1]
+    assert low < 1 and high == 1
+
+
+def test_hierarchical_bootstrap_pairs_predictors_given_one_seed():
+    rng = np.random.default_rng(2)
+    y = rng.normal(size=(8, 10))
+    x = rng.normal(size=(8, 3))
+    # Doubling a predictor (exact in floating point) ranks its means alike: with one seed, the
+    # same replicates.
+    a = hierarchical_spearman(x, y, n_bootstrap=300, rng=5)[2]
+    b = hierarchical_spearman(2 * x, y, n_bootstrap=300, rng=5)[2]
+    np.testing.assert_array_equal(a, b)
+    c = hierarchical_spearman(2 * x, y, n_bootstrap=300, rng=6)[2]
+    assert not np.array_equal(a, c)
+
+
+def test_hierarchical_result_is_a_named_tuple_of_rho_ci_and_replicates():
+    rng = np.random.default_rng(3)
+    x, y = rng.random((7, 4)), rng.random((7, 9))
+    res = hierarchical_spearman(x, y, n_bootstrap=200, confidence=0.9, rng=1)
+    assert isinstance(res, HierarchicalSpearman)
+    rho, ci, reps = res
+    assert (rho, ci) == res[:2] == (res.spearman, res.ci)
+    assert rho == pytest.approx(stats.spearmanr(x.mean(1), y.mean(1)).statistic)
+    assert rho == pytest.approx(correlation_over_runs(x, y, n_bootstrap=0).spearman)
+    ok = reps[np.isfinite(reps)]
+    assert reps.shape == (200,) and ci == pytest.approx(tuple(np.quantile(ok, [0.05, 0.95])))
+    np.testing.assert_array_equal(reps, hierarchical_spearman(x, y, n_bootstrap=200, rng=1)[2])
+
+
+def test_hierarchical_interval_contains_the_runs_only_one_in_spread():
+    # Resampling the items as well as the runs cannot make the replicates less spread.
+    rng = np.random.default_rng(8)
+    truth = rng.random(10)
+    x = truth[:, None] + 0.3 * rng.standard_normal((10, 5))
+    y = truth[:, None] + 0.3 * rng.standard_normal((10, 6))
+    runs = correlation_over_runs(x, y, n_bootstrap=2000, n_permutations=1, rng=0).spearman_ci
+    sets = hierarchical_spearman(x, y, rng=0).ci
+    assert sets[1] - sets[0] > runs[1] - runs[0]
+
+
+def test_hierarchical_constant_predictor_gives_nan_not_an_error():
+    x = np.ones((5, 2))
+    res = hierarchical_spearman(x, np.random.default_rng(0).random((5, 3)), n_bootstrap=50, rng=0)
+    assert np.isnan(res.spearman) and np.all(np.isnan(res.ci)) and np.all(np.isnan(res.bootstrap))
+
+
+@pytest.mark.parametrize(
+    ("x", "y", "match"),
+    [
+        (np.ones((3,)), np.ones((3, 2)), "'predictor'.*2-D"),
+        (np.ones((3, 2)), np.ones((3, 0)), "'outcome'.*2-D"),
+        (np.random.default_rng(0).random((4, 2)), np.random.default_rng(0).random((5, 2)), "same"),
+        (np.random.default_rng(0).random((2, 2)), np.random.default_rng(0).random((2, 2)), "3"),
+        (np.array([[0.0], [np.nan], [1.0]]), np.ones((3, 1)), "'predictor'.*NaN"),
+        (np.ones((3, 1)), np.array([[0.0], [np.inf], [1.0]]), "'outcome'.*infinite"),
+    ],
+)
+def test_hierarchical_bad_input_names_the_parameter(x, y, match):
+    with pytest.raises(ValueError, match=match):
+        hierarchical_spearman(x, y, n_bootstrap=10)
+
+
+def test_hierarchical_bad_settings_name_the_parameter():
+    x = np.random.default_rng(0).random((4, 2))
+    for n in (0, -1):
+        with pytest.raises(ValueError, match="n_bootstrap"):
+            hierarchical_spearman(x, x, n_bootstrap=n)
+    with pytest.raises(TypeError, match="n_bootstrap"):
+        hierarchical_spearman(x, x, n_bootstrap=2.5)
+    for c in (0.0, 1.0, 1.5):
+        with pytest.raises(ValueError, match="confidence"):
+            hierarchical_spearman(x, x, confidence=c)
+    with pytest.raises(TypeError, match="rng"):
+        hierarchical_spearman(x, x, rng="seed")
 
 
 def test_pooled_over_one_domain_is_that_domain():
