@@ -10,6 +10,12 @@ missing). Runs the pre-registered analysis (``paper/study/preregistration.md``):
 Spearman and Kendall between each predictor and the learning metric with bootstrap intervals
 over runs and permutation p-values, Holm over domains for H2, the pooled mean Spearman with a
 stratified permutation test (H1), and paired bootstrap differences against the primary (H3).
+Those intervals resample runs only (measurement noise). Beside them, not pre-registered and
+descriptive, a hierarchical bootstrap (``infocontrol.study.hierarchical_spearman``) resamples
+a domain's action sets as well, then their runs: seeded from ``SeedSequence(2026,
+spawn_key=(4, d))`` for domain d, the seeds of ``paper/make_explore.py``, so the primary's
+interval is the one in ``paper/EXPLORATORY.md``; the pooled one is that of the mean of the
+domains' replicates.
 Writes ``study.md``, ``analysis.nc`` and the figures into the results directory; for
 ``paper/results/study`` it also replaces the generated block of ``paper/STUDY.md``.
 """
@@ -38,6 +44,7 @@ from infocontrol.results import UnitStore  # noqa: E402
 
 COMMITTED = PAPER / "results" / "study"
 ANALYSIS = 2  # spawn key of the analysis' random numbers (0: MI units, 1: learning units)
+SETS = 4  # spawn key of the set-resampling bootstrap (the exploratory analysis' seeds)
 
 
 def load(results: Path):
@@ -67,7 +74,7 @@ def analyse(protocol, pred, learn) -> dict:
     metric = vs.learning_metric(learn)
     domains = [d for d in protocol["domains"] if d in set(pred["domain"].values)]
     names = list(pred["predictor"].values) + ["exact"]
-    per, arrays = {}, {}
+    per, arrays, hier = {}, {}, {}
     for d in domains:
         d_index = list(protocol["domains"]).index(d)
         sets = pred["domain"].values == d
@@ -87,6 +94,11 @@ def analyse(protocol, pred, learn) -> dict:
                 per[d, name] = rc
             except ValueError:  # constant over the domain's action sets: undefined here
                 per[d, name] = None
+            if per[d, name] is not None and name != "exact":  # action sets resampled too
+                sets_seed = study.unit_seed(protocol["root_seed"], SETS, d_index)
+                hier[d, name] = study.hierarchical_spearman(
+                    x, y, n_bootstrap=a["n_bootstrap"], rng=sets_seed
+                )
     primary = {d: protocol["domains"][d]["primary"] for d in domains}
     # An undefined correlation (e.g. no action set ever reaches the goal) counts as p = 1.
     holm = study.holm([getattr(per[d, primary[d]], "p_greater", 1.0) for d in domains])
@@ -96,12 +108,20 @@ def analyse(protocol, pred, learn) -> dict:
     def pool(pairs):
         return study.pooled_spearman(pairs, rng=pooled_seed, **kw)
 
+    def pool_sets(keys):  # the mean of the domains' set-resampled replicates
+        reps = np.mean([hier[k].bootstrap for k in keys], axis=0)
+        reps = reps[np.isfinite(reps)]
+        ci = tuple(np.quantile(reps, [0.025, 0.975])) if reps.size else (np.nan, np.nan)
+        return float(np.mean([hier[k].spearman for k in keys])), ci
+
     ok = [d for d in domains if per[d, primary[d]] is not None]
     pooled["primary"] = (pool([arrays[d, primary[d]] for d in ok]), ok)
+    pooled_sets = {"primary": pool_sets([(d, primary[d]) for d in ok])}
     for name in names[:-1]:
         defined = [d for d in domains if per.get((d, name)) is not None]
         if defined:
             pooled[name] = (pool([arrays[d, name] for d in defined]), defined)
+            pooled_sets[name] = pool_sets([(d, name) for d in defined])
             # H3: primary minus this predictor over the domains where both are defined,
             # paired (the same seeds, so the same resampled runs).
             defined = [d for d in defined if d in ok]
@@ -123,7 +143,8 @@ def analyse(protocol, pred, learn) -> dict:
             ci = tuple(np.quantile(delta, [0.025, 0.975])) if delta.size else (np.nan, np.nan)
             winners[d] = (ranked[0], ranked[1], best.spearman - second.spearman, ci)
     return dict(domains=domains, names=names, per=per, primary=primary, holm=holm, winners=winners,
-                pooled=pooled, diffs=diffs, metric=metric)  # fmt: skip
+                pooled=pooled, diffs=diffs, metric=metric, hier=hier,
+                pooled_sets=pooled_sets)  # fmt: skip
 
 
 def as_dataset(res) -> xr.Dataset:
@@ -143,6 +164,13 @@ def as_dataset(res) -> xr.Dataset:
     ds["pooled_spearman"] = ("pooled_predictor", [res["pooled"][n][0].mean for n in pooled])
     ds["pooled_p_greater"] = ("pooled_predictor", [res["pooled"][n][0].p_greater for n in pooled])
     ds["holm_p_primary"] = ("domain", res["holm"])
+    # The hierarchical bootstrap (action sets and runs resampled); NaN where undefined.
+    for k, i in (("low", 0), ("high", 1)):
+        ds[f"spearman_sets_ci_{k}"] = (("domain", "predictor"),
+                                       [[res["hier"][d, n].ci[i] if (d, n) in res["hier"]
+                                         else np.nan for n in names] for d in doms])  # fmt: skip
+        ds[f"pooled_sets_ci_{k}"] = ("pooled_predictor",
+                                     [res["pooled_sets"][n][1][i] for n in pooled])  # fmt: skip
     return ds
 
 
@@ -186,9 +214,15 @@ def tables(protocol, pred, res, missing, command, spent="") -> str:
                      "the finished domains only.")  # fmt: skip
     lines += ["", "**H1 and H3: pooled over domains** (mean of the within-domain Spearman rho; "
               "one-sided stratified permutation p; primary minus predictor, paired bootstrap "
-              "95% interval, over the domains where both are defined)", "",
-              "| predictor | domains | mean rho [95% CI] | p (rho > 0) | primary − predictor "
-              "[95% CI] | verdict |", "|---|---|---|---|---|---|"]  # fmt: skip
+              "95% interval, over the domains where both are defined; every [95% CI] is "
+              "pre-registered and resamples only the runs of each action set, the action sets "
+              "fixed: measurement noise; *sets and runs resampled*, not pre-registered and "
+              "descriptive: a hierarchical bootstrap that also draws each domain's action sets "
+              "with replacement, then their runs, pooled as the mean of the domains' "
+              "replicates)", "",
+              "| predictor | domains | mean rho [95% CI] | sets and runs resampled [95%] "
+              "| p (rho > 0) | primary − predictor [95% CI] | verdict |",
+              "|---|---|---|---|---|---|---|"]  # fmt: skip
     for name, (pl, doms) in res["pooled"].items():
         diff = verdict = ""
         if name in res["diffs"]:  # every predictor but the composite "primary" row
@@ -204,8 +238,9 @@ def tables(protocol, pred, res, missing, command, spent="") -> str:
                 verdict = "not separated"
         label = "**primary** (" + ", ".join(sorted(set(res["primary"].values()))) + ")" \
             if name == "primary" else f"`{name}`"  # fmt: skip
-        lines.append(f"| {label} | {len(doms)} | {_f(pl.mean)} {_ci(pl.ci)} | {_p(pl.p_greater)} "
-                     f"| {diff} | {verdict} |")  # fmt: skip
+        sets = _ci(res["pooled_sets"][name][1])
+        lines.append(f"| {label} | {len(doms)} | {_f(pl.mean)} {_ci(pl.ci)} | {sets} "
+                     f"| {_p(pl.p_greater)} | {diff} | {verdict} |")  # fmt: skip
     h1, alpha = res["pooled"]["primary"][0], protocol["analysis"]["alpha"]
     verdict = "supported" if h1.p_greater < alpha else "not supported"
     lines += ["", f"H1 (the primary's pooled mean rho > 0, one-sided, alpha {alpha}): "
@@ -218,18 +253,22 @@ def tables(protocol, pred, res, missing, command, spent="") -> str:
         verdict = "best" if ci[0] > 0 else "not separated"
         lines.append(f"| {d} | `{best}` | `{second}` | {_f(diff)} {_ci(ci)} | {verdict} |")
     lines += ["", "**H2: per domain, the primary predictor** (one-sided permutation p, exact "
-              "up to 9 action sets; Holm over the domains)", "",
-              "| domain | action sets | primary | rho [95% CI] | p (rho > 0) | Holm p | "
-              "at alpha 0.05 |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+              "up to 9 action sets; Holm over the domains; [95% CI]: the runs resampled, the "
+              "action sets fixed, as pre-registered; *sets and runs resampled*: the action sets "
+              "drawn with replacement too, then their runs, descriptive)", "",
+              "| domain | action sets | primary | rho [95% CI] | sets and runs resampled [95%] "
+              "| p (rho > 0) | Holm p | at alpha 0.05 |",
+              "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     alpha = protocol["analysis"]["alpha"]
     for d, h in zip(res["domains"], res["holm"], strict=True):
         rc = res["per"][d, res["primary"][d]]
         if rc is None:
-            lines.append(f"| {d} | | `{res['primary'][d]}` | undefined (constant) | | {_p(h)} | "
-                         "not shown |")  # fmt: skip
+            lines.append(f"| {d} | | `{res['primary'][d]}` | undefined (constant) | | | {_p(h)} "
+                         "| not shown |")  # fmt: skip
             continue
+        sets = _ci(res["hier"][d, res["primary"][d]].ci)
         lines.append(f"| {d} | {rc.n} | `{res['primary'][d]}` | {_f(rc.spearman)} "
-                     f"{_ci(rc.spearman_ci)} | {_p(rc.p_greater)} | {_p(h)} | "
+                     f"{_ci(rc.spearman_ci)} | {sets} | {_p(rc.p_greater)} | {_p(h)} | "
                      f"{'positive' if h < alpha else 'not shown'} |")  # fmt: skip
     lines += ["", "**Every predictor in every domain** (descriptive; two-sided p)", "",
               "| domain | predictor | rho [95% CI] | tau [95% CI] | p (two-sided) |",
