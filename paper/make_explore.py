@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 from pathlib import Path
 
@@ -42,6 +41,7 @@ for _p in (ROOT, ROOT / "examples", PAPER):
 
 import explore_predictors as ep  # noqa: E402
 import validation_study as vs  # noqa: E402
+from _blocks import block_body, write_block  # noqa: E402
 
 from infocontrol import study  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
@@ -62,7 +62,6 @@ LABELS = {
     "policy_complexity": "H(A*) plug-in",
     "policy_complexity_grassberger": "H(A*) Grassberger",
 }
-MARK = ("<!-- generated:explore -->", "<!-- /generated:explore -->")
 
 
 def load(results: Path):
@@ -200,22 +199,13 @@ of a second study; it is not evidence by itself, and it tests no hypothesis.
 
 
 def write(text: str, doc: Path) -> None:
-    block = f"{MARK[0]}\n{text}{MARK[1]}"
-    if doc.exists():
-        old = doc.read_text()
-        if MARK[0] in old:
-            new = re.sub(re.escape(MARK[0]) + ".*?" + re.escape(MARK[1]), lambda _: block, old,
-                         flags=re.S)  # fmt: skip
-            doc.write_text(new)
-            return
-    doc.write_text(HEADER + block + "\n")
+    """Replace the generated block of ``doc`` with ``text`` (a file without it gets a header)."""
+    write_block(doc, "explore", text, HEADER)
 
 
 def generated_block(doc: Path) -> str:
     """The text between the markers of ``doc`` (what :func:`render` wrote there)."""
-    text = doc.read_text()
-    start, end = text.index(MARK[0]) + len(MARK[0]) + 1, text.index(MARK[1])
-    return text[start:end]
+    return block_body(doc.read_text(), "explore")
 
 
 def main(argv=None) -> int:

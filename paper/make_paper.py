@@ -32,8 +32,10 @@ PAPER = Path(__file__).resolve().parent
 ROOT = PAPER.parent
 sys.path.insert(0, str(ROOT / "examples"))
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "paper"))
 
 import reproduce_table1 as rt  # noqa: E402
+from _blocks import block_body, replace_block  # noqa: E402
 
 from domains.mediated import WORLDS, table1  # noqa: E402
 from infocontrol import study  # noqa: E402
@@ -213,20 +215,6 @@ def scenario_table(learn) -> str:
                  for sc, rep in cols]  # fmt: skip
         lines.append(f"| {f} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-def replace_block(text: str, name: str, body: str) -> str:
-    pattern = re.compile(rf"(<!-- generated:{name} -->\n).*?(<!-- /generated:{name} -->)", re.S)
-    if not pattern.search(text):
-        return text
-    return pattern.sub(lambda m: m.group(1) + body + m.group(2), text)
-
-
-def block_body(text: str, name: str) -> str:
-    """The text between ``<!-- generated:name -->`` and its end marker ("" if absent)."""
-    pattern = re.compile(rf"<!-- generated:{name} -->\n(.*?)<!-- /generated:{name} -->", re.S)
-    found = pattern.search(text)
-    return found.group(1) if found else ""
 
 
 SECTION = re.compile(r"^### Scale `([^`]+)`\n", re.M)

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import warnings
 from pathlib import Path
@@ -36,8 +35,10 @@ PAPER = Path(__file__).resolve().parent
 ROOT = PAPER.parent
 sys.path.insert(0, str(ROOT / "examples"))
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(PAPER))
 
 import validation_study as vs  # noqa: E402
+from _blocks import write_block  # noqa: E402
 
 from infocontrol import study  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
@@ -380,11 +381,7 @@ def main(argv=None) -> int:
     if not args.no_figures:
         figures(results, protocol, pred, res)
     if results == COMMITTED.resolve():
-        doc = PAPER / "STUDY.md"
-        block = f"<!-- generated:study -->\n{text}<!-- /generated:study -->"
-        new = re.sub(r"<!-- generated:study -->.*?<!-- /generated:study -->", lambda _: block,
-                     doc.read_text(), flags=re.S)  # fmt: skip
-        doc.write_text(new)
+        write_block(PAPER / "STUDY.md", "study", text)
     print(text)
     return 0
 

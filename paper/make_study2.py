@@ -30,7 +30,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import re
 import sys
 from pathlib import Path
 
@@ -45,13 +44,13 @@ for _p in (ROOT, ROOT / "examples", PAPER):
         sys.path.insert(0, str(_p))
 
 import run_study2 as rs  # noqa: E402
+from _blocks import block_body, write_block  # noqa: E402
 
 from infocontrol import study  # noqa: E402
 from infocontrol.ranking import _kendall_rows, _spearman_rows, permutation_rows  # noqa: E402
 from infocontrol.results import UnitStore  # noqa: E402
 
 DOC = PAPER / "STUDY2.md"
-MARK = ("<!-- generated:study2 -->", "<!-- /generated:study2 -->")
 FIGURES = ("study2_scatter.png", "study2_summary.png")
 ANALYSIS = 4  # spawn key of the analysis' random numbers (units: 0, 1 and 3)
 PREDICTORS = ("M_paper", "M_1", "M_4", "random_return", "success_rate", "imitation",
@@ -526,22 +525,13 @@ HEADER = "# STUDY2: what predicts learning? (issue 25)\n\n"
 
 
 def write(text: str, doc: Path) -> None:
-    block = f"{MARK[0]}\n{text}{MARK[1]}"
-    if doc.exists():
-        old = doc.read_text()
-        if MARK[0] in old:
-            new = re.sub(re.escape(MARK[0]) + ".*?" + re.escape(MARK[1]), lambda _: block, old,
-                         flags=re.S)  # fmt: skip
-            doc.write_text(new)
-            return
-    doc.write_text(HEADER + block + "\n")
+    """Replace the generated block of ``doc`` with ``text`` (a file without it gets a header)."""
+    write_block(doc, "study2", text, HEADER)
 
 
 def generated_block(doc: Path) -> str:
     """The text between the markers of ``doc`` (what :func:`render` wrote there)."""
-    text = doc.read_text()
-    start, end = text.index(MARK[0]) + len(MARK[0]) + 1, text.index(MARK[1])
-    return text[start:end]
+    return block_body(doc.read_text(), "study2")
 
 
 def main(argv=None) -> int:
