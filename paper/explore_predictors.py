@@ -61,7 +61,6 @@ Mountain Car, Acrobot, then the mediated world), run by run.
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
@@ -75,10 +74,11 @@ import xarray as xr
 
 PAPER = Path(__file__).resolve().parent
 ROOT = PAPER.parent
-for _p in (ROOT, ROOT / "examples"):  # a checkout: the library, and the first study's script
+for _p in (ROOT, ROOT / "examples", PAPER):  # a checkout: the library, the first study's script
     if str(_p) not in sys.path:
         sys.path.insert(0, str(_p))
 
+import _cli  # noqa: E402
 import validation_study as vs  # noqa: E402
 
 import infocontrol as ic  # noqa: E402
@@ -289,32 +289,21 @@ def run(scale: str, *, out=OUT, jobs=1, domains=(), progress=True):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog=Path(__file__).name, description=__doc__.split("\n")[0])
-    parser.add_argument("--scale", choices=tuple(SCALES), default="full")
-    parser.add_argument(
-        "--out",
-        type=study.writable_directory,
-        default=None,
-        help=f"results directory (default for full: {OUT.relative_to(ROOT)})",
-    )
-    parser.add_argument("--jobs", type=int, default=1, help="worker processes (1: this one)")
-    parser.add_argument("--domains", nargs="+", choices=ORDER, default=())
-    parser.add_argument("--no-progress", action="store_true")
-    args = parser.parse_args(argv)
-    if args.jobs < 1:
-        parser.error(f"argument --jobs: must be an int in the range [1, inf). Got {args.jobs}.")
-    if args.out is None and args.scale != "full":
-        parser.error("argument --out: required for a scale other than full (the committed "
-                     "results are the full scale's)")  # fmt: skip
-    out = Path(args.out) if args.out else OUT
-    done = run(args.scale, out=out, jobs=args.jobs, domains=tuple(args.domains),
-               progress=not args.no_progress)  # fmt: skip
-    total = len(done.results)
-    print(f"{total - done.missing} of {total} units in {out}/units ({done.computed} computed, "
-          f"{done.reused} reused, {done.wall_time:.0f} s wall); tables: "
-          f"python paper/make_explore.py --results {out}")  # fmt: skip
-    return 0
+    """Run the command line; return the exit code (0 done or a part done, 1 a store error,
+    2 a usage error, 130 interrupted, 143 terminated; finished units are kept)."""
+    prog = Path(__file__).name
+    parser = _cli.study_parser(prog, __doc__.split("\n")[0], scales=SCALES, domains=ORDER,
+                               default_scale="full", committed=OUT.relative_to(ROOT))  # fmt: skip
+    args, out = _cli.parse(parser, argv, OUT)
+
+    def body() -> int:
+        done = run(args.scale, out=out, jobs=args.jobs, domains=tuple(args.domains),
+                   progress=not args.no_progress)  # fmt: skip
+        _cli.report(done, out, f"python paper/make_explore.py --results {out}")
+        return 0
+
+    return _cli.run_main(body, prog)
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    _cli.exit_with(main())

@@ -26,7 +26,6 @@ interruption, or run ``--domains`` in parts).
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -45,6 +44,7 @@ for _p in (ROOT, ROOT / "examples", PAPER):  # a checkout: the library and the e
     if str(_p) not in sys.path:
         sys.path.insert(0, str(_p))
 
+import _cli  # noqa: E402
 import explore_predictors as ep  # noqa: E402
 import validation_study as vs  # noqa: E402
 
@@ -267,50 +267,19 @@ def run(scale_name: str, *, out=OUT, jobs=1, domains=(), progress=True, protocol
 def main(argv=None) -> int:
     """Run the command line; return the exit code (0 done or a part done, 1 a store error,
     2 a usage error, 130 interrupted, 143 terminated; finished units are kept)."""
-    from infocontrol._longrun import raise_on_sigterm
-    from infocontrol.results import StoreWriteError
+    prog = Path(__file__).name
+    parser = _cli.study_parser(prog, __doc__.split("\n")[0], scales=SCALES, domains=ORDER,
+                               default_scale="quick", committed=OUT.relative_to(ROOT))  # fmt: skip
+    args, out = _cli.parse(parser, argv, OUT)
 
-    parser = argparse.ArgumentParser(prog=Path(__file__).name, description=__doc__.split("\n")[0])
-    parser.add_argument("--scale", choices=tuple(SCALES), default="quick")
-    parser.add_argument(
-        "--out",
-        type=study.writable_directory,
-        default=None,
-        help=f"results directory (default for full: {OUT.relative_to(ROOT)})",
-    )
-    parser.add_argument("--jobs", type=int, default=1, help="worker processes (1: this one)")
-    parser.add_argument("--domains", nargs="+", choices=ORDER, default=())
-    parser.add_argument("--no-progress", action="store_true")
-    args = parser.parse_args(argv)
-    if args.jobs < 1:
-        parser.error(f"argument --jobs: must be an int in the range [1, inf). Got {args.jobs}.")
-    if args.out is None and args.scale != "full":
-        parser.error("argument --out: required for a scale other than full (the committed "
-                     "results are the full scale's)")  # fmt: skip
-    out = Path(args.out) if args.out else OUT
-    try:
-        with raise_on_sigterm():
-            done = run(args.scale, out=out, jobs=args.jobs, domains=tuple(args.domains),
-                       progress=not args.no_progress)  # fmt: skip
-    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: recorded in runs.jsonl
-        sigterm = "SIGTERM" in str(exc)
-        print(f"{'terminated (SIGTERM)' if sigterm else 'interrupted'}; finished units are kept: "
-              "run the same command to resume.", file=sys.stderr)  # fmt: skip
-        return 143 if sigterm else 130
-    except StoreWriteError as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 1
-    total = len(done.results)
-    print(f"{total - done.missing} of {total} units in {out}/units ({done.computed} computed, "
-          f"{done.reused} reused, {done.wall_time:.0f} s wall); tables: "
-          f"python paper/make_study2.py --results {out}")  # fmt: skip
-    return 0
+    def body() -> int:
+        done = run(args.scale, out=out, jobs=args.jobs, domains=tuple(args.domains),
+                   progress=not args.no_progress)  # fmt: skip
+        _cli.report(done, out, f"python paper/make_study2.py --results {out}")
+        return 0
+
+    return _cli.run_main(body, prog)
 
 
 if __name__ == "__main__":
-    code = main()
-    if code in (130, 143):  # interrupted, all recorded: a hung pool teardown must not block exit
-        from infocontrol._longrun import exit_within
-
-        exit_within(30, code)
-    raise SystemExit(code)
+    _cli.exit_with(main())
