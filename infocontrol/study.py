@@ -64,6 +64,7 @@ __all__ = [
     "ranks",
     "run_study",
     "sem",
+    "split_half_reliability",
     "unit_seed",
     "writable_directory",
 ]
@@ -828,6 +829,89 @@ def hierarchical_spearman(
         tuple(float(q) for q in np.quantile(ok, [alpha, 1 - alpha])) if ok.size else (math.nan,) * 2
     )
     return HierarchicalSpearman(rho, ci, reps)
+
+
+class SplitHalf(NamedTuple):
+    """Result of :func:`split_half_reliability` (see there); unpacks as ``reliability, splits``."""
+
+    reliability: float
+    splits: np.ndarray
+
+
+def split_half_reliability(runs, *, n_splits: int = 200, rng=None) -> SplitHalf:
+    """How reliably a metric measured in runs ranks its items: the split-half reliability.
+
+    Parameters
+    ----------
+    runs : array_like of shape (n_items, n_runs)
+        E.g. the learning metric of each action set in each of its learning runs.
+    n_splits : int, default=200
+        Random splits of the runs into two halves (the first ``n_runs // 2`` of a random
+        permutation, and the rest), the same split for every item.
+    rng : None, int, SeedSequence or Generator
+        A Generator is drawn from in place: one ``permutation(n_runs)`` per split.
+
+    Returns
+    -------
+    SplitHalf
+        ``reliability``: the mean over splits of 2 r / (1 + r), where r is Spearman's rho
+        between the two halves' item means (the Spearman-Brown correction from half to all of
+        the runs); ``splits``: the corrected value of each split, NaN where a half is
+        constant over the items or r = -1. ``reliability`` is NaN if no split is defined.
+
+    Raises
+    ------
+    ValueError
+        Not a 2-D array, NaN or infinite values, fewer than 3 items or 2 runs, ``n_splits``
+        below 1.
+    TypeError
+        A non-integer ``n_splits`` or an ``rng`` that is not a seed.
+
+    See Also
+    --------
+    correlation_over_runs, hierarchical_spearman
+
+    Notes
+    -----
+    The ceiling of a predictor of learning: no predictor can rank items more consistently with
+    a learning metric than the metric's own runs rank them with each other (up to noise), and
+    two learners' agreement says how much of the ranking belongs to the items rather than to
+    one learner. Time O(n_splits n_items n_runs).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from infocontrol.study import split_half_reliability
+    >>> rng = np.random.default_rng(0)
+    >>> signal = np.arange(10.0)[:, None] + 0.1 * rng.standard_normal((10, 6))
+    >>> round(split_half_reliability(signal, n_splits=50, rng=1).reliability, 2)
+    1.0
+    >>> noise = rng.standard_normal((30, 10))            # no item differs from another
+    >>> round(split_half_reliability(noise, n_splits=50, rng=1).reliability, 2)
+    -0.01
+    """
+    owner = "split_half_reliability"
+    y = _check_runs(runs, "runs", owner)
+    if y.shape[0] < 3:
+        raise ValueError(f"At least 3 items are needed for a rank correlation; got {y.shape[0]}.")
+    if y.shape[1] < 2:
+        raise ValueError(
+            f"The 'runs' parameter of {owner} needs at least 2 runs per item (columns) to "
+            f"split; got {y.shape[1]}."
+        )
+    n_splits = check_int(n_splits, "n_splits", low=1, owner=owner)
+    from infocontrol._random import as_generator
+
+    gen = as_generator(rng, owner)
+    half = y.shape[1] // 2
+    out = np.full(n_splits, np.nan)
+    for k in range(n_splits):
+        order = gen.permutation(y.shape[1])
+        r = _spearman(y[:, order[:half]].mean(1)[None], y[:, order[half:]].mean(1)[None])[0]
+        if np.isfinite(r) and r > -1:
+            out[k] = 2 * r / (1 + r)
+    ok = out[np.isfinite(out)]
+    return SplitHalf(float(ok.mean()) if ok.size else math.nan, out)
 
 
 @dataclass(frozen=True)

@@ -214,15 +214,9 @@ def analyse_domain(protocol: dict, domain: str, pred: xr.Dataset, metric: xr.Dat
     ma, mb = ya.mean(1), yb.mean(1)
     agree = float(stats.spearmanr(ma, mb).statistic) if np.ptp(ma) * np.ptp(mb) > 0 else np.nan
     agree_reps = _spearman_rows(stats.rankdata(ba, axis=1), stats.rankdata(bb, axis=1))
-    halves = {}
-    for name, y in (("A", ya), ("B", yb)):
-        sb = []
-        for _ in range(cfg["split_halves"]):
-            order = gen.permutation(y.shape[1])
-            h1, h2 = y[:, order[: y.shape[1] // 2]].mean(1), y[:, order[y.shape[1] // 2 :]].mean(1)
-            r = stats.spearmanr(h1, h2).statistic if np.ptp(h1) > 0 and np.ptp(h2) > 0 else np.nan
-            sb.append(2 * r / (1 + r) if r > -1 else np.nan)
-        halves[name] = float(np.nanmean(sb)) if np.isfinite(sb).any() else math.nan
+    halves = {name: study.split_half_reliability(y, n_splits=cfg["split_halves"],
+                                                 rng=gen).reliability
+              for name, y in (("A", ya), ("B", yb))}  # fmt: skip
     out["ceiling"] = {"agreement": agree, "ci": _ci(agree_reps), "split_half": halves}
     return out
 

@@ -263,3 +263,60 @@ def test_holm_equals_the_step_down_definition(seed):
 def test_holm_rejects_non_p_values(bad):
     with pytest.raises(ValueError, match="p_values"):
         holm(bad)
+
+
+# --------------------------------------------------------------------------------------------
+# split_half_reliability
+# --------------------------------------------------------------------------------------------
+def test_split_half_reliability_is_the_spearman_brown_corrected_agreement_of_the_halves():
+    from scipy import stats as st
+
+    from infocontrol.study import split_half_reliability
+
+    rng = np.random.default_rng(3)
+    y = np.arange(12.0)[:, None] + 3 * rng.standard_normal((12, 10))
+    res = split_half_reliability(y, n_splits=30, rng=7)
+    # the same splits, by hand
+    gen, expected = np.random.default_rng(7), []
+    for _ in range(30):
+        order = gen.permutation(10)
+        r = st.spearmanr(y[:, order[:5]].mean(1), y[:, order[5:]].mean(1)).statistic
+        expected.append(2 * r / (1 + r))
+    np.testing.assert_allclose(res.splits, expected, rtol=1e-12)
+    assert res.reliability == pytest.approx(np.mean(expected))
+    reliability, splits = res  # unpacks
+    assert splits.shape == (30,)
+
+
+def test_split_half_reliability_bounds_and_undefined_halves():
+    from infocontrol.study import split_half_reliability
+
+    rng = np.random.default_rng(0)
+    exact = np.arange(8.0)[:, None] + np.zeros((8, 4))
+    assert split_half_reliability(exact, n_splits=5, rng=0).reliability == 1.0
+    noise = rng.standard_normal((30, 10))
+    assert abs(split_half_reliability(noise, n_splits=100, rng=0).reliability) < 0.3
+    constant = np.zeros((5, 4))  # no half ranks the items
+    res = split_half_reliability(constant, n_splits=3, rng=0)
+    assert np.isnan(res.reliability) and np.isnan(res.splits).all()
+    # a Generator is drawn from in place: two calls on one Generator use different splits
+    gen = np.random.default_rng(1)
+    a = split_half_reliability(noise, n_splits=5, rng=gen).splits
+    b = split_half_reliability(noise, n_splits=5, rng=gen).splits
+    assert not np.array_equal(a, b)
+
+
+@pytest.mark.parametrize("runs, kwargs, match", [
+    (np.zeros((2, 4)), {}, "3 items"),
+    (np.zeros((5, 1)), {}, "at least 2 runs"),
+    (np.zeros(5), {}, "2-D"),
+    (np.full((5, 4), np.nan), {}, "NaN"),
+    (np.zeros((5, 4)), {"n_splits": 0}, "n_splits"),
+])  # fmt: skip
+def test_split_half_reliability_rejects_bad_input(runs, kwargs, match):
+    from infocontrol.study import split_half_reliability
+
+    with pytest.raises(ValueError, match=match):
+        split_half_reliability(runs, **kwargs)
+    with pytest.raises(TypeError, match="n_splits"):
+        split_half_reliability(np.zeros((5, 4)), n_splits=2.5)
