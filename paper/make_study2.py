@@ -343,6 +343,23 @@ def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]
     lines += ["", "The pooled mean is over the domains where the predictor is defined (their "
               "number in parentheses); its interval is that of the mean of the domains' "
               "bootstrap replicates.", ""]  # fmt: skip
+    # -- Kendall's tau-b, per domain and pooled
+    lines += ["**Kendall tau-b of each predictor with learning, per domain** (action-set means; "
+              "95% interval from the first 200 bootstrap replicates; pooled: the mean over the "
+              "domains where it is defined)", "",
+              head + " | pooled mean |", rule + "---|"]  # fmt: skip
+    for p in PREDICTORS:
+        cells, taus = [], []
+        for d in domains:
+            r = res[d]["per"][p]
+            if r is None:
+                cells.append("undefined (constant)")
+                continue
+            taus.append(r["tau"])
+            cells.append(f"{_f(r['tau'])} {_interval(r['tau_ci'])}")
+        cells.append(f"{_f(float(np.mean(taus)))} ({len(taus)})" if taus else "–")
+        lines.append(f"| {LABELS[p]} | " + " | ".join(cells) + " |")
+    lines.append("")
     # -- the ceiling
     lines += ["**The ceiling: how well one learner's ranking predicts the other's** (Spearman "
               "between the learners' set means, with its bootstrap interval; split-half "
