@@ -513,15 +513,18 @@ def plot(results: Path, protocol: dict, res: dict) -> None:
     fig, ax = plt.subplots(figsize=(9, 4.5))
     width = 0.8 / len(domains)
     for i, d in enumerate(domains):
-        rhos = [res[d]["per"][p]["rho"] if res[d]["per"][p] else np.nan for p in PREDICTORS]
-        lo = [res[d]["per"][p]["ci"][0] if res[d]["per"][p] else np.nan for p in PREDICTORS]
-        hi = [res[d]["per"][p]["ci"][1] if res[d]["per"][p] else np.nan for p in PREDICTORS]
-        pos = np.arange(len(PREDICTORS)) + (i - (len(domains) - 1) / 2) * width
-        label = f"{d} (A vs B {_f(res[d]['ceiling']['agreement'])})"
+        # the predictors, then the ceiling (the learners' agreement) in the last column
+        per, c = [res[d]["per"][p] for p in PREDICTORS], res[d]["ceiling"]
+        rhos = [r["rho"] if r else np.nan for r in per] + [c["agreement"]]
+        lo = [r["ci"][0] if r else np.nan for r in per] + [c["ci"][0]]
+        hi = [r["ci"][1] if r else np.nan for r in per] + [c["ci"][1]]
+        pos = np.arange(len(PREDICTORS) + 1) + (i - (len(domains) - 1) / 2) * width
         ax.errorbar(pos, rhos, yerr=[np.subtract(rhos, lo), np.subtract(hi, rhos)], fmt="o",
-                    ms=3, lw=0.8, label=label)  # fmt: skip
+                    ms=3, lw=0.8, label=d)  # fmt: skip
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xticks(range(len(PREDICTORS)), PREDICTORS, rotation=45, ha="right", fontsize=8)
+    ax.axvline(len(PREDICTORS) - 0.5, color="k", lw=0.5, ls=":")
+    ax.set_xticks(range(len(PREDICTORS) + 1), [*PREDICTORS, "ceiling: A vs B"], rotation=45,
+                  ha="right", fontsize=8)  # fmt: skip
     ax.set_ylabel("Spearman rho with learning")
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
