@@ -183,8 +183,12 @@ def stats_spearman(x, y):
 
 
 @pytest.fixture(scope="module")
-def smoke_all(tmp_path_factory):
-    out = tmp_path_factory.mktemp("study2_all")
+def smoke_all(smoke, tmp_path_factory):
+    # the two-domain smoke run, resumed into all five (its units are reused)
+    import shutil
+
+    out = tmp_path_factory.mktemp("study2_all") / "out"
+    shutil.copytree(smoke, out)
     assert rs.main(["--scale", "smoke", "--out", str(out), "--no-progress"]) == 0
     return out
 
