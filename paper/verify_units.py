@@ -5,6 +5,7 @@
     python paper/verify_units.py --study [--domain gridworld] --kind learn --count 2
     python paper/verify_units.py --knn --count 2      # the MI units with the kNN estimate
     python paper/verify_units.py --study2 --kind explore --count 2    # the second study's
+    python paper/verify_units.py --explore --domain gridworld --count 2  # issue 24's exploratory
     python paper/verify_units.py --kind all --against results/rerun   # a rerun's units instead
 
 Each selected unit of the grid of ``examples/reproduce_table1.py`` is run again from its
@@ -14,7 +15,9 @@ unit stored under ``paper/results/<scale>/units`` (committed for the paper scale
 every variable but the timings must be identical, and the stored file must match its digest.
 With ``--study`` the units are those of the validation study (``examples/validation_study.py``,
 its grid at the scale its ``runs.jsonl`` records) under ``paper/results/study`` or ``--results``;
-with ``--study2`` those of the second study (``paper/run_study2.py``, ``paper/results/study2``).
+with ``--study2`` those of the second study (``paper/run_study2.py``, ``paper/results/study2``),
+with ``--explore`` those of the exploratory analysis (``paper/explore_predictors.py``,
+``paper/results/explore``).
 Use it after changing a kernel that should not change results (a faster algorithm, threads), or
 on a new machine. ``--against DIR`` recomputes nothing: it compares the stored units with those
 another run of the same grid wrote to ``DIR/units`` (``reproduce_table1.py --out DIR``, e.g. a
@@ -56,6 +59,27 @@ def differing(new, old) -> list[str]:
     return [v for v in names if v not in new or not new[v].equals(old[v])]
 
 
+def _study_grid(name: str) -> dict:
+    """The domains, scales, grid (scale, domains -> units) and unit function of a study."""
+    if name == "study":
+        protocol = vs.load_protocol()
+        return {"domains": list(protocol["domains"]), "scales": vs.SCALES,
+                "units": lambda scale, d: vs.build_units(protocol, scale, domains=d),
+                "compute": vs.run_unit}  # fmt: skip
+    if name == "study2":
+        import run_study2 as rs
+
+        protocol = rs.load_protocol()
+        return {"domains": list(protocol["domains"]), "scales": rs.SCALES,
+                "units": lambda scale, d: rs.build_units(protocol, scale, domains=d),
+                "compute": rs.run_unit}  # fmt: skip
+    import explore_predictors as ep
+
+    return {"domains": list(ep.ORDER), "scales": ep.SCALES,
+            "units": lambda scale, d: ep.build_units(scale, domains=d),
+            "compute": ep.explore_unit}  # fmt: skip
+
+
 def int_at_least(low: int):
     """An argparse type: an int >= ``low`` (a usage error otherwise)."""
 
@@ -80,8 +104,10 @@ def main(argv=None) -> int:
                         help="the validation study's units (default paper/results/study)")
     parser.add_argument("--study2", action="store_true",
                         help="the second study's units (default paper/results/study2)")
+    parser.add_argument("--explore", action="store_true",
+                        help="the exploratory units of issue 24 (default paper/results/explore)")
     parser.add_argument("--domain", default=None,
-                        help="with --study or --study2: one domain's units only")
+                        help="with --study, --study2 or --explore: one domain's units only")
     parser.add_argument("--knn", action="store_true",
                         help="the grid's MI units with the kNN estimate added (issue 13)")
     parser.add_argument("--kind", default="mi", choices=["mi", "explore", "learn", "all"],
@@ -93,15 +119,17 @@ def main(argv=None) -> int:
     parser.add_argument("--against", type=Path, default=None,
                         help="compare with another run's --out DIR instead")  # fmt: skip
     args = parser.parse_args(argv)
-    if args.study and args.study2:
-        parser.error("--study and --study2 are alternatives (the first or the second study)")
-    if args.domain is not None and not (args.study or args.study2):
-        parser.error("--domain needs --study or --study2")
-    if args.knn and (args.study or args.study2):
+    studies = [name for name in ("study", "study2", "explore") if getattr(args, name)]
+    if len(studies) > 1:
+        parser.error(f"--{' and --'.join(studies)} are alternatives (one study's units at a time)")
+    study_name = studies[0] if studies else None
+    if args.domain is not None and not study_name:
+        parser.error("--domain needs --study, --study2 or --explore")
+    if args.knn and study_name:
         parser.error("--knn is for a Table 1 grid (the study's units hold their kNN estimate)")
-    if args.kind == "explore" and not args.study2:
-        parser.error("--kind explore needs --study2 (only the second study has such units)")
-    default = "study" if args.study else "study2" if args.study2 else args.scale
+    if args.kind == "explore" and study_name not in ("study2", "explore"):
+        parser.error("--kind explore needs --study2 or --explore (only they have such units)")
+    default = study_name or args.scale
     results = args.results or PAPER / "results" / default
     directory = results / "units"
     if not directory.is_dir():  # UnitStore would create it, and make_paper.py then sees a grid
@@ -114,26 +142,17 @@ def main(argv=None) -> int:
             print(f"{args.against / 'units'}: no units to compare with")
             return 1
         other = UnitStore(args.against / "units")
-    if args.study:
-        protocol = vs.load_protocol()
-        if args.domain is not None and args.domain not in protocol["domains"]:
-            parser.error(f"--domain must be one of {', '.join(protocol['domains'])}; "
+    if study_name:
+        grid = _study_grid(study_name)
+        if args.domain is not None and args.domain not in grid["domains"]:
+            parser.error(f"--domain must be one of {', '.join(grid['domains'])}; "
                          f"got {args.domain!r}")  # fmt: skip
         log = (results / "runs.jsonl").read_text().splitlines()
-        scale = vs.SCALES[json.loads(log[-1])["scale"]]
-        units = vs.build_units(protocol, scale, domains=(args.domain,) if args.domain else ())
-        compute = vs.run_unit
-    elif args.study2:
-        import run_study2 as rs
-
-        protocol = rs.load_protocol()
-        if args.domain is not None and args.domain not in protocol["domains"]:
-            parser.error(f"--domain must be one of {', '.join(protocol['domains'])}; "
-                         f"got {args.domain!r}")  # fmt: skip
-        log = (results / "runs.jsonl").read_text().splitlines()
-        scale = rs.SCALES[json.loads(log[-1])["scale"]]
-        units = rs.build_units(protocol, scale, domains=(args.domain,) if args.domain else ())
-        compute = rs.run_unit
+        scale = grid["scales"][json.loads(log[-1])["scale"]]
+        units = grid["units"](scale, (args.domain,) if args.domain else ())
+        compute = grid["compute"]
+        if study_name == "explore" and args.kind == "mi":  # its only kind
+            args.kind = "explore"
     else:
         cfg = rt1.results_config(results)
         if args.knn:  # extra MI units, keyed apart by their estimate list (as make_paper finds)

@@ -127,6 +127,27 @@ def test_current_code_recomputes_committed_study_units_exactly(capsys):
     assert capsys.readouterr().out.count("1 of 1 units identical") == 2
 
 
+def test_current_code_recomputes_committed_exploratory_and_second_study_units(capsys):
+    # issue 24's exploratory units and the second study's, the cheapest of each (gridworld)
+    assert verify_units.main(["--explore", "--domain", "gridworld", "--count", "1"]) == 0
+    checked = 1
+    if (ROOT / "paper" / "results" / "study2" / "runs.jsonl").exists():
+        for kind in ("mi", "explore", "learn"):
+            assert verify_units.main(["--study2", "--domain", "gridworld", "--kind", kind,
+                                      "--count", "1"]) == 0  # fmt: skip
+        checked += 3
+    assert capsys.readouterr().out.count("1 of 1 units identical") == checked
+
+
+def test_verify_units_takes_one_study_at_a_time(capsys):
+    with pytest.raises(SystemExit) as exc:
+        verify_units.main(["--study", "--explore"])
+    assert exc.value.code == 2 and "alternatives" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        verify_units.main(["--kind", "explore"])  # a Table 1 grid has no such units
+    assert "--kind explore needs" in capsys.readouterr().err
+
+
 def test_make_paper_adds_the_knn_column_once_every_knn_mi_unit_is_stored(tmp_path):
     # kNN MI units are extra units (the estimate list is part of their keys); make_paper.py
     # keeps the stored grid's table until all of them are there, then shows the knn column
