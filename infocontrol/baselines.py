@@ -37,7 +37,9 @@ class RandomPolicyReturn:
         Its standard error (sample standard deviation over sqrt(n_episodes)); NaN for one
         episode.
     success_rate : float
-        Fraction of episodes that terminated before truncation.
+        Fraction of successful episodes: by default those that terminated before truncation
+        (``success="terminated"``), with ``success="truncated"`` those that reached the time
+        limit without terminating.
     expected, stderr : float
         ``mean`` and ``sem`` under the names every predictor's result shares.
     returns, lengths : ndarray of shape (n_episodes,)
@@ -64,7 +66,9 @@ class RandomPolicyReturn:
         return self.sem
 
 
-def random_policy_return(make_env, *, n_episodes, rng, max_steps=100_000) -> RandomPolicyReturn:
+def random_policy_return(
+    make_env, *, n_episodes, rng, max_steps=100_000, success="terminated"
+) -> RandomPolicyReturn:
     """Return and success rate of the uniformly random policy, from the environment's resets.
 
     Parameters
@@ -79,6 +83,10 @@ def random_policy_return(make_env, *, n_episodes, rng, max_steps=100_000) -> Ran
     max_steps : int >= 1, default=100000
         Safety bound on one episode's length for environments without a time limit; an
         episode that reaches it counts as truncated.
+    success : {"terminated", "truncated"}, default="terminated"
+        What a successful episode is: one that ends in the task's own termination (a goal
+        reached: Mountain Car, Acrobot, a gridworld), or one that lasts to the time limit
+        without terminating (a task whose termination is a failure: CartPole's fall).
 
     Returns
     -------
@@ -91,15 +99,16 @@ def random_policy_return(make_env, *, n_episodes, rng, max_steps=100_000) -> Ran
     TypeError
         ``make_env`` not callable or not returning an environment with a Discrete action space.
     ValueError
-        ``n_episodes`` or ``max_steps`` below 1 (the message names it); a bad ``rng``.
+        ``n_episodes`` or ``max_steps`` below 1, or an unknown ``success`` (the message names
+        it); a bad ``rng``.
 
     Notes
     -----
     The naive task-aware baseline of issue 24: an action set under which random actions
     already reach the goal gives an epsilon-greedy learner that starts from zero values the
-    successes it needs. "Success" is Gymnasium's ``terminated`` (the task's own end: a goal,
-    or a failure such as CartPole's fall, whose rate is then a failure rate). Cost: one
-    ``env.step`` per step of every episode.
+    successes it needs. By default "success" is Gymnasium's ``terminated`` (the task's own end:
+    a goal, or a failure such as CartPole's fall, whose rate is then a failure rate: pass
+    ``success="truncated"`` there). Cost: one ``env.step`` per step of every episode.
 
     Examples
     --------
@@ -109,10 +118,24 @@ def random_policy_return(make_env, *, n_episodes, rng, max_steps=100_000) -> Ran
     ...                               n_episodes=200, rng=0)
     >>> -50 <= res.mean < 0, 0 < res.success_rate < 1, res.sem > 0
     (True, True, True)
+
+    CartPole ends in failure: success is lasting to the time limit, which a random policy
+    never does.
+
+    >>> import gymnasium as gym
+    >>> res = ic.random_policy_return(lambda: gym.make("CartPole-v1"), n_episodes=20, rng=0,
+    ...                               success="truncated")
+    >>> res.success_rate, bool(res.terminated.all())
+    (0.0, True)
     """
     owner = "random_policy_return"
     n_episodes = check_int(n_episodes, "n_episodes", low=1, owner=owner)
     max_steps = check_int(max_steps, "max_steps", low=1, owner=owner)
+    if success not in ("terminated", "truncated"):
+        raise ValueError(
+            f"The 'success' parameter of {owner} must be 'terminated' or 'truncated'. "
+            f"Got {success!r} instead."
+        )
     gen = np.random.default_rng(as_seed_sequence(rng, owner))
     env, n_actions, start = _check_factory(make_env, owner)
     returns = np.zeros(n_episodes)
@@ -131,7 +154,7 @@ def random_policy_return(make_env, *, n_episodes, rng, max_steps=100_000) -> Ran
     return RandomPolicyReturn(
         mean=float(returns.mean()),
         sem=sem,
-        success_rate=float(terminated.mean()),
+        success_rate=float((terminated if success == "terminated" else ~terminated).mean()),
         returns=returns,
         lengths=lengths,
         terminated=terminated,

@@ -134,7 +134,8 @@ def _one_run(make_env, names, seed, cfg) -> dict:
                                       rng=reach_seed)  # fmt: skip
         out["reach"] = (r.expected, r.stderr)
     if {"random_return", "success_rate"} & set(names):
-        r = random_policy_return(make_env, n_episodes=cfg["n_episodes"], rng=return_seed)
+        r = random_policy_return(make_env, n_episodes=cfg["n_episodes"], rng=return_seed,
+                                 success=cfg["success"])  # fmt: skip
         n = r.returns.size
         out["random_return"] = (r.mean, r.sem)
         p = r.success_rate
@@ -164,6 +165,7 @@ def compare_predictors(
     n_starts=32,
     n_sequences=128,
     n_episodes=50,
+    success="terminated",
     n_states=50,
     scale=None,
     progress=False,
@@ -200,6 +202,10 @@ def compare_predictors(
         reads exact labels).
     n_episodes : int, default=50
         Episodes of ``random_return`` and ``success_rate``.
+    success : {"terminated", "truncated"}, default="terminated"
+        What ``success_rate`` counts: episodes that terminate (a goal reached), or, for a task
+        whose termination is a failure (CartPole), episodes that last to the time limit (see
+        :func:`infocontrol.random_policy_return`).
     n_states : int, default=50
         Sampled states of ``imitation`` and ``policy_complexity``.
     scale : array_like of shape (n_features,), optional
@@ -268,7 +274,11 @@ def compare_predictors(
         "n_sequences": check_int(n_sequences, "n_sequences", low=1, owner=_OWNER),
         "n_episodes": check_int(n_episodes, "n_episodes", low=1, owner=_OWNER),
         "n_states": check_int(n_states, "n_states", low=1, owner=_OWNER),
+        "success": success,
     }  # fmt: skip
+    if success not in ("terminated", "truncated"):
+        raise ValueError(f"The 'success' parameter of {_OWNER} must be 'terminated' or "
+                         f"'truncated'. Got {success!r} instead.")  # fmt: skip
     check_bool(progress, "progress", owner=_OWNER)
     seeds = as_seed_sequence(rng, _OWNER).spawn(n_runs)
     sets = list(action_sets)

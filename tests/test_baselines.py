@@ -45,6 +45,17 @@ def test_random_policy_return_mean_and_sem():
     np.testing.assert_array_equal(again.returns, res.returns)
 
 
+def test_success_can_be_lasting_to_the_time_limit_where_termination_is_failure():
+    # The same episodes: "truncated" counts the complement of "terminated".
+    make = lambda: GridWorldEnv(3, "4", max_episode_steps=6)  # noqa: E731
+    goal = ic.random_policy_return(make, n_episodes=200, rng=4)
+    last = ic.random_policy_return(make, n_episodes=200, rng=4, success="truncated")
+    np.testing.assert_array_equal(goal.returns, last.returns)
+    assert 0 < goal.success_rate < 1
+    assert last.success_rate == pytest.approx(1 - goal.success_rate)
+    assert last.success_rate == np.mean(~last.terminated)
+
+
 def test_stronger_action_sets_succeed_more_often_at_random():
     weak = ic.random_policy_return(lambda: GridWorldEnv(5, "4", max_episode_steps=30),
                                    n_episodes=300, rng=2)  # fmt: skip
@@ -151,6 +162,7 @@ def _grid():
         ({"n_episodes": 2.0, "rng": 0}, TypeError, "'n_episodes'"),
         ({"n_episodes": 2, "rng": "x"}, TypeError, "'rng'"),
         ({"n_episodes": 2, "rng": 0, "max_steps": 0}, ValueError, "'max_steps'"),
+        ({"n_episodes": 2, "rng": 0, "success": "goal"}, ValueError, "'success' parameter"),
     ],
 )
 def test_random_policy_return_bad_input(kwargs, error, match):

@@ -106,6 +106,7 @@ def test_control_information_and_knn_columns():
         (({"a": _sets()["4"]},), {"n_runs": 0}, ValueError, "'n_runs'"),
         (({"a": _sets()["4"]},), {"resolution": -1.0}, ValueError, "'resolution'"),
         (({"a": _sets()["4"]},), {"n_episodes": 0}, ValueError, "'n_episodes'"),
+        (({"a": _sets()["4"]},), {"success": "won"}, ValueError, "'success'"),
         (({"a": _sets()["4"]},), {"progress": "yes"}, TypeError, "'progress'"),
         (({"a": _sets()["4"]},), {"rng": -1}, ValueError, "'rng'"),
         (({"a": _sets()["4"]},), {"predictors": ["reach"], "scale": [1.0, -1.0]}, ValueError,
@@ -115,3 +116,11 @@ def test_control_information_and_knn_columns():
 def test_bad_input_is_named(args, kwargs, error, match):
     with pytest.raises(error, match=match):
         ic.compare_predictors(*args, **kwargs)
+
+
+def test_success_rate_counts_what_success_says():
+    kw = dict(predictors=["success_rate"], n_episodes=30, n_runs=1, rng=3)
+    goal = ic.compare_predictors(_sets(), **kw)["mean"].sel(predictor="success_rate")
+    last = ic.compare_predictors(_sets(), success="truncated", **kw)["mean"].sel(
+        predictor="success_rate")
+    np.testing.assert_allclose(goal.values + last.values, 1.0)  # the same episodes
