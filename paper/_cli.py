@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 
 from infocontrol import study
@@ -71,3 +73,35 @@ def exit_with(code: int) -> None:
 
         exit_within(30, code)
     raise SystemExit(code)
+
+
+def run_units(fn, units, out, *, jobs: int, finish, progress: bool, log: dict, warm_up=None):
+    """:func:`infocontrol.study.run_study` on ``jobs`` local processes (1: this one)."""
+    where = {"jobs": jobs}
+    with warnings.catch_warnings():
+        # A state where M_n's Monte Carlo has one draw per component, or a tiny smoke walk.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return study.run_study(
+            fn, units, out, executor=partial(study.make_executor, **where),
+            n_jobs=jobs if jobs > 1 else None, finish=finish, progress=progress,
+            log={**log, "executor": study.executor_name(**where)}, warm_up=warm_up,
+        )  # fmt: skip
+
+
+def main(argv, *, run: Callable, script: str, doc: str, scales, domains, default_scale: str,
+         committed: Path, root: Path, tables: str) -> int:  # fmt: skip
+    """The whole command line of a study script: parse, ``run(scale, out=, jobs=, domains=,
+    progress=)``, report (``tables``: the script that tabulates ``--results``), exit code."""
+    prog = Path(script).name
+    parser = study_parser(prog, doc.split("\n")[0], scales=scales, domains=domains,
+                          default_scale=default_scale,
+                          committed=committed.relative_to(root))  # fmt: skip
+    args, out = parse(parser, argv, committed)
+
+    def body() -> int:
+        done = run(args.scale, out=out, jobs=args.jobs, domains=tuple(args.domains),
+                   progress=not args.no_progress)  # fmt: skip
+        report(done, out, f"python {tables} --results {out}")
+        return 0
+
+    return run_main(body, prog)

@@ -64,9 +64,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-import warnings
 from dataclasses import asdict, dataclass
-from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -276,33 +274,16 @@ def run(scale: str, *, out=OUT, jobs=1, domains=(), progress=True):
                 ds.to_netcdf(tmp)
         return ds
 
-    where = {"jobs": jobs}
-    with warnings.catch_warnings():
-        # A state where M_n's Monte Carlo has one draw per component, or a tiny smoke walk.
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return study.run_study(
-            explore_unit, units, out, executor=partial(study.make_executor, **where),
-            n_jobs=jobs if jobs > 1 else None, finish=write, progress=progress,
-            log={"scale": scale, "executor": study.executor_name(**where),
-                 "exploratory": True},
-        )  # fmt: skip
+    return _cli.run_units(explore_unit, units, out, jobs=jobs, finish=write, progress=progress,
+                          log={"scale": scale, "exploratory": True})  # fmt: skip
 
 
 def main(argv=None) -> int:
     """Run the command line; return the exit code (0 done or a part done, 1 a store error,
     2 a usage error, 130 interrupted, 143 terminated; finished units are kept)."""
-    prog = Path(__file__).name
-    parser = _cli.study_parser(prog, __doc__.split("\n")[0], scales=SCALES, domains=ORDER,
-                               default_scale="full", committed=OUT.relative_to(ROOT))  # fmt: skip
-    args, out = _cli.parse(parser, argv, OUT)
-
-    def body() -> int:
-        done = run(args.scale, out=out, jobs=args.jobs, domains=tuple(args.domains),
-                   progress=not args.no_progress)  # fmt: skip
-        _cli.report(done, out, f"python paper/make_explore.py --results {out}")
-        return 0
-
-    return _cli.run_main(body, prog)
+    return _cli.main(argv, run=run, script=__file__, doc=__doc__, scales=SCALES, domains=ORDER,
+                     default_scale="full", committed=OUT, root=ROOT,
+                     tables="paper/make_explore.py")  # fmt: skip
 
 
 if __name__ == "__main__":
