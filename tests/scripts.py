@@ -1,7 +1,12 @@
-"""Load the example and paper scripts as modules, for the tests that call their functions."""
+"""Load the example and paper scripts as modules, for the tests that call their functions; run
+a script and stop it with SIGTERM."""
 
 import importlib.util
+import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,3 +29,25 @@ def load_script(name: str, path, *, reuse: bool = True):
     sys.modules[name] = module
     spec.loader.exec_module(module)
     return module
+
+
+def sigterm_when(ready, command, env) -> bytes:
+    """Run ``command``, send it SIGTERM once ``ready()`` is true, check that it exits 143
+    (128 + 15), and return its stderr."""
+    # A session of its own: whatever an interrupted start leaves is killed with the group.
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while not ready():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=120) == 143, proc.stderr.read().decode()
+        return proc.stderr.read()
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()

@@ -6,11 +6,9 @@ import errno
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -20,6 +18,7 @@ from infocontrol import study
 from infocontrol._longrun import RunLog
 from infocontrol._parallel import RunReport, run_units
 from infocontrol.results import StoreWriteError, UnitStore, atomic_write
+from tests.scripts import sigterm_when
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
@@ -280,23 +279,7 @@ def _grid(script, args):
 def _sigterm_when(marker, command) -> bytes:
     """Run ``command``, send it SIGTERM once ``marker`` exists, check it exits 143 (128 + 15),
     and return its stderr."""
-    # A session of its own: whatever an interrupted start leaves is killed with the group.
-    proc = subprocess.Popen(command, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 240
-        while not marker.exists():
-            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
-            time.sleep(0.01)
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=120) == 143, proc.stderr.read().decode()
-        return proc.stderr.read()
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
+    return sigterm_when(marker.exists, command, ENV)
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")

@@ -227,29 +227,15 @@ def test_the_generated_block_is_what_make_study2_computes_from_the_committed_uni
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_sigterm_keeps_the_finished_units_records_the_stop_and_the_rerun_resumes(tmp_path):
     import os
-    import signal
-    import time
+
+    from tests.scripts import sigterm_when
 
     out = tmp_path / "out"
     command = [sys.executable, str(ROOT / "paper" / "run_study2.py"), "--scale", "smoke",
                "--out", str(out), "--domains", "mediated", "--no-progress"]  # fmt: skip
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)  # fmt: skip
-    try:
-        deadline = time.monotonic() + 240
-        while not list((out / "units").glob("*.sha256")):  # the first unit is stored
-            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGTERM)
-        assert proc.wait(timeout=120) == 143
-        assert b"terminated (SIGTERM)" in proc.stderr.read()
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
+    stderr = sigterm_when(lambda: bool(list((out / "units").glob("*.sha256"))), command, env)
+    assert b"terminated (SIGTERM)" in stderr
     (record,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert record["status"] == "terminated (SIGTERM)" and record["units_stored_after"] >= 1
     done = rs.run("smoke", out=out, domains=("mediated",), progress=False)
