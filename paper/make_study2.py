@@ -180,6 +180,9 @@ def analyse_domain(protocol: dict, domain: str, pred: xr.Dataset, metric: xr.Dat
     out = {"keys": keys, "learning": learning, "ya": ya, "yb": yb, "xs": xs, "null": {},
            "per": {}, "partial": {}, "strata": {}, "exact": exact}  # fmt: skip
     signs = protocol["predicted_signs"][domain]
+    cov = covariates(protocol, domain, names)  # the same for every predictor
+    strata = ([len(spec["action_sets"][k]["moves"]) for k in names]
+              if domain == "gridworld" else [])  # fmt: skip
     for p in PREDICTORS:
         x = xs[p]
         m = x.mean(1)
@@ -199,11 +202,9 @@ def analyse_domain(protocol: dict, domain: str, pred: xr.Dataset, metric: xr.Dat
         out["null"][p] = null
         out["per"][p] = {"rho": rho, "ci": _ci(reps), "reps": reps, "tau": tau,
                          "tau_ci": _ci(taus), "p": p_dir, "sign": sign}  # fmt: skip
-        cov = covariates(protocol, domain, names)
         if cov:
             out["partial"][p] = (_partial(m, learning, cov.values()), list(cov))
-        if domain == "gridworld":
-            strata = [len(protocol["domains"][domain]["action_sets"][k]["moves"]) for k in names]
+        if strata:
             rhos = []
             for k in sorted(set(strata)):
                 sel = np.array(strata) == k
