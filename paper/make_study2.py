@@ -290,6 +290,15 @@ def _ms(v):
     return f"{v.mean():.{digits}f} ± {sem:.{digits}f}"
 
 
+def core_seconds(pred: xr.Dataset, learn: xr.Dataset) -> float:
+    """The sum of the units' own times (each unit's ``seconds``)."""
+    # A learning unit's `seconds` is one number, broadcast along its curve by the assembly:
+    # count it once per unit, not once per checkpoint.
+    secs = learn["seconds"]
+    learn_secs = secs.max([d for d in secs.dims if d not in ("action_set", "learner", "run")])
+    return float(pred["mi_seconds"].sum() + pred["explore_seconds"].sum() + learn_secs.sum())
+
+
 def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]:
     """The generated markdown of a results directory, and the numbers as a dataset."""
     protocol = rs.load_protocol()
@@ -301,7 +310,7 @@ def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]
              f"{len(runs)} part(s) of `runs.jsonl`).", ""]  # fmt: skip
     if pred is None:
         return "\n".join(lines + ["**No domain has all its units yet.**", ""]), None
-    secs = float(pred["mi_seconds"].sum() + pred["explore_seconds"].sum() + learn["seconds"].sum())
+    secs = core_seconds(pred, learn)
     lines[0] = lines[0][:-2] + f"; the units' own times sum to {secs / 3600:.2f} core-hours)."
     metric = learning_metric(learn)
     domains = [d for d in rs.ORDER if d not in missing]
@@ -415,7 +424,9 @@ def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]
         lines += ["**Partial Spearman, holding fixed** "
                   + "; ".join(f"{d}: {', '.join(cov_names[d])}" for d in with_cov)
                   + (" (the gridworld's last column: the mean within-stratum Spearman over its "
-                     "4 strata of equal move counts)" if "gridworld" in domains else ""), "",
+                     "4 strata of equal move counts)" if "gridworld" in domains else "")
+                  + "".join(f"; {d}: none, both are the same for all its sets"
+                            for d in domains if d not in with_cov), "",
                   "| predictor | " + " | ".join(with_cov)
                   + (" | gridworld strata |" if "gridworld" in domains else " |"),
                   "|---|" + "---|" * (len(with_cov) + ("gridworld" in domains))]  # fmt: skip
@@ -443,6 +454,8 @@ def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]
                      f"{'; '.join(rho_of(p) for p in held) or '–'} | "
                      f"{'; '.join(rho_of(p) for p in protocol['primaries'])} |")  # fmt: skip
     lines.append("")
+    if "mediated" in domains:
+        lines += posthoc_mediated(protocol, res["mediated"])
     # -- per action set
     show = ("M_paper", "M_1", "M_4", "success_rate", "random_return", "log_actions")
     lines += ["**Per action set** (mean ± SEM over runs; learning A and B: area under the "
@@ -461,6 +474,58 @@ def render(results: Path, figures: bool = True) -> tuple[str, xr.Dataset | None]
         plot(results, protocol, res)
     lines += ["Figures: " + ", ".join(f"`{rel}/{n}`" for n in FIGURES) + ".", ""]
     return "\n".join(lines), dataset(res, protocol, missing)
+
+
+WORLD_AXES = ("unit_x", "unit_y")
+POSTHOC = 5  # spawn key of the post-hoc analysis' random numbers
+
+
+def posthoc_mediated(protocol: dict, med: dict) -> list[str]:
+    """Post hoc (written after H2 came out opposite to the first study): the mediated frames
+    split by whether a point of the frame is a world axis, which the first study's frames
+    almost never had. Descriptive: no test of it is claimed."""
+    from infocontrol import rank_correlation
+
+    frames = protocol["domains"]["mediated"]["action_sets"]
+    names = [k.split("/", 1)[1] for k in med["keys"]]
+    axis = np.array([any(p in WORLD_AXES for p in frames[n]) for n in names])
+    first = json.loads((PAPER / "study" / "protocol.json").read_text())
+    first_frames = first["domains"]["mediated"]["action_sets"].values()
+    first_axis = sum(any(p in WORLD_AXES for p in f) for f in first_frames)
+    seed = study.unit_seed(protocol["root_seed"], POSTHOC)
+    lines = ["**Post hoc, not pre-registered: the mediated frames with and without a world "
+             "axis** (written after H2 was read; descriptive: its p-values test no "
+             "prediction). A frame "
+             f"\"with a world axis\" has `unit_x` or `unit_y` among its points: {axis.sum()} of "
+             f"the {len(names)} generated frames, {first_axis} of the first study's "
+             f"{len(first_frames)}. Spearman with learning (z), 95% interval resampling the "
+             "frames (2,000 replicates), two-sided permutation p (20,000)", "",
+             "| frames | n | mean M, the paper's | mean learning (z) | "
+             + " | ".join(f"rho {LABELS[p]}" for p in ("M_paper", "M_4", "success_rate"))
+             + " |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for label, sel in (("all", np.ones_like(axis)), ("with a world axis", axis),
+                       ("without", ~axis)):  # fmt: skip
+        cells = [label, str(sel.sum()), f"{med['xs']['M_paper'].mean(1)[sel].mean():.3f}",
+                 f"{med['learning'][sel].mean():+.2f}"]  # fmt: skip
+        for p in ("M_paper", "M_4", "success_rate"):
+            x, y = med["xs"][p].mean(1)[sel], med["learning"][sel]
+            if sel.sum() < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:  # the smoke scale's few sets
+                cells.append("–")
+                continue
+            r = rank_correlation(x, y, n_bootstrap=2000, n_permutations=20_000, rng=seed)
+            cells.append(f"{_f(r.spearman)} {_interval(r.spearman_ci)} p {_p(r.p_value)}")
+        lines.append("| " + " | ".join(cells) + " |")
+    m = med["xs"]["M_paper"].mean(1)
+    rho_a, rho_b = (stats.spearmanr(m, y.mean(1)).statistic
+                    if np.ptp(m) > 0 and np.ptp(y.mean(1)) > 0 else math.nan
+                    for y in (med["ya"], med["yb"]))  # fmt: skip
+    lines += [
+        "",
+        f"Each learner alone, over all {len(names)} frames: rho of M, the paper's, "
+        f"{_f(rho_a)} (A) and {_f(rho_b)} (B).",
+        "",
+    ]
+    return lines
 
 
 def dataset(res: dict, protocol: dict, missing) -> xr.Dataset:

@@ -208,6 +208,21 @@ def test_the_analysis_of_a_complete_smoke_run_has_every_table(smoke_all):
     assert cell.strip().startswith("undefined") if np.isnan(rho) else f"{rho:+.2f}" in cell
 
 
+def test_the_stated_core_hours_count_every_unit_once(smoke_all):
+    # a learning unit's `seconds` is broadcast along its curve by the assembly; summing the
+    # assembled array counted it once per checkpoint (the first full render said 114 h, not 6)
+    units = rs.build_units(rs.load_protocol(), rs.SCALES["smoke"])
+    store = UnitStore(smoke_all / "units")
+    per_unit = sum(float(store.load(u)["seconds"].sum()) for u in units)  # 1 value each
+    pred, learn, missing, _, _ = ms.load(smoke_all)
+    assert not missing and learn.sizes["checkpoint"] > 1
+    assert ms.core_seconds(pred, learn) == pytest.approx(per_unit, rel=1e-9)
+    # as the full run's assembly has it: one value repeated along each unit's curve
+    spread = learn.assign(seconds=learn["seconds"].broadcast_like(learn["mean_return"]))
+    assert "checkpoint" in spread["seconds"].dims
+    assert ms.core_seconds(pred, spread) == pytest.approx(per_unit, rel=1e-9)
+
+
 def test_the_analysis_is_reproducible_and_waits_for_every_domain(smoke, smoke_all):
     assert ms.render(smoke_all, figures=False)[0] == ms.render(smoke_all, figures=False)[0]
     partial, _ = ms.render(smoke, figures=False)  # gridworld and cartpole only
