@@ -545,6 +545,19 @@ def dataset(res: dict, protocol: dict, missing) -> xr.Dataset:
     ds["learner_agreement"] = ("domain", [res[d]["ceiling"]["agreement"] for d in domains])
     for h in "AB":
         ds[f"split_half_{h}"] = ("domain", [res[d]["ceiling"]["split_half"][h] for d in domains])
+    pools = [pooled(res, p, +1) for p in PREDICTORS]
+    for k, get_k in (("pooled_spearman", lambda q: q["mean"]),
+                     ("pooled_ci_low", lambda q: q["ci"][0]),
+                     ("pooled_ci_high", lambda q: q["ci"][1])):  # fmt: skip
+        ds[k] = ("predictor", [np.nan if q is None else get_k(q) for q in pools])
+    if not missing:  # the confirmatory tests exist only for the complete study
+        rows = confirmatory(protocol, res)
+        ds = ds.assign_coords(hypothesis=[r["id"] for r in rows])
+        for k in ("value", "p", "p_holm"):
+            ds[f"hypothesis_{k}"] = ("hypothesis", [np.nan if r[k] is None else r[k] for r in rows])
+        cis = [(np.nan, np.nan) if r["ci"] is None else r["ci"] for r in rows]
+        ds["hypothesis_ci_low"] = ("hypothesis", [c[0] for c in cis])
+        ds["hypothesis_ci_high"] = ("hypothesis", [c[1] for c in cis])
     ds.attrs = {"partial": int(bool(missing)), "primaries": ",".join(protocol["primaries"])}
     return ds
 

@@ -239,6 +239,41 @@ def test_the_generated_block_is_what_make_study2_computes_from_the_committed_uni
     assert ms.generated_block(ms.DOC) == text
 
 
+def test_the_prose_quotes_the_committed_analysis():
+    """The figures quoted in STUDY2.md's status, the README's summary and the user guide's page
+    are those of the committed analysis.nc (written by make_study2.py)."""
+    import xarray as xr
+
+    path = ROOT / RESULTS / "analysis.nc"
+    if not path.exists() or "hypothesis" not in xr.load_dataset(path).coords:
+        pytest.skip("the study is not complete")
+    a = xr.load_dataset(path)
+
+    def f(x):
+        return f"{x:+.2f}".replace("-", "−")
+
+    def claim(h):
+        v = a.sel(hypothesis=h)
+        low, high = (f(v[k].item()) for k in ("hypothesis_ci_low", "hypothesis_ci_high"))
+        return f(v.hypothesis_value.item()), f"[{low}, {high}]"
+
+    status = (ROOT / "paper" / "STUDY2.md").read_text().split("## Question")[0]
+    readme = (ROOT / "README.md").read_text().split("**What the studies found.**")[1]
+    guide = (ROOT / "docs" / "guide" / "second_study.md").read_text().split("## What it found")[1]
+    for text in (status, readme, guide):
+        for h in ("H1a", "H1b"):
+            value, interval = claim(h)
+            assert f"{value} {interval}" in text.replace("\n", " "), h
+        assert claim("H2")[0] in text
+    verdicts = dict(zip(a.hypothesis.values, a.hypothesis_p_holm.values < 0.05, strict=True))
+    assert verdicts == {"H1a": True, "H1b": True, "H2": False}
+    assert "H1a and H1b are supported, H2 is not" in status
+    m4 = a.spearman.sel(predictor="M_4")
+    assert f(m4.sel(domain="mediated").item()) in guide
+    agree = a.learner_agreement
+    assert f(agree.sel(domain="mediated").item()) in guide
+
+
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 def test_sigterm_keeps_the_finished_units_records_the_stop_and_the_rerun_resumes(tmp_path):
     import os
