@@ -265,6 +265,8 @@ def test_the_prose_quotes_the_committed_analysis():
             value, interval = claim(h)
             assert f"{value} {interval}" in text.replace("\n", " "), h
         assert claim("H2")[0] in text
+    paper_readme = (ROOT / "paper" / "README.md").read_text().replace("\n  ", " ")
+    assert "{} {}".format(*claim("H2")) in paper_readme  # the Table 1 write-up's H2 bullet
     verdicts = dict(zip(a.hypothesis.values, a.hypothesis_p_holm.values < 0.05, strict=True))
     assert verdicts == {"H1a": True, "H1b": True, "H2": False}
     assert "H1a and H1b are supported, H2 is not" in status
