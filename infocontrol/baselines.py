@@ -17,7 +17,7 @@ import numpy as np
 import xarray as xr
 
 from infocontrol._random import as_seed_sequence
-from infocontrol._validation import check_int
+from infocontrol._validation import check_int, check_option
 from infocontrol.estimators import entropy
 from infocontrol.reach import _check_factory, _reseed, _walk
 from infocontrol.sampling import _flat
@@ -64,6 +64,10 @@ class RandomPolicyReturn:
     def stderr(self) -> float:
         """The standard error of the mean return."""
         return self.sem
+
+
+#: What a successful episode of :func:`random_policy_return` is.
+SUCCESS = ("terminated", "truncated")
 
 
 def random_policy_return(
@@ -131,11 +135,7 @@ def random_policy_return(
     owner = "random_policy_return"
     n_episodes = check_int(n_episodes, "n_episodes", low=1, owner=owner)
     max_steps = check_int(max_steps, "max_steps", low=1, owner=owner)
-    if success not in ("terminated", "truncated"):
-        raise ValueError(
-            f"The 'success' parameter of {owner} must be 'terminated' or 'truncated'. "
-            f"Got {success!r} instead."
-        )
+    check_option(success, "success", SUCCESS, owner=owner)
     gen = np.random.default_rng(as_seed_sequence(rng, owner))
     env, n_actions, start = _check_factory(make_env, owner)
     returns = np.zeros(n_episodes)

@@ -17,7 +17,8 @@ import numpy as np
 import xarray as xr
 
 from infocontrol._random import as_seed_sequence
-from infocontrol._validation import check_bool, check_float, check_int
+from infocontrol._validation import check_bool, check_float, check_int, check_option
+from infocontrol.baselines import SUCCESS
 
 __all__ = ["PREDICTORS", "compare_predictors"]
 
@@ -276,9 +277,7 @@ def compare_predictors(
         "n_states": check_int(n_states, "n_states", low=1, owner=_OWNER),
         "success": success,
     }  # fmt: skip
-    if success not in ("terminated", "truncated"):
-        raise ValueError(f"The 'success' parameter of {_OWNER} must be 'terminated' or "
-                         f"'truncated'. Got {success!r} instead.")  # fmt: skip
+    check_option(success, "success", SUCCESS, owner=_OWNER)  # before any run starts
     check_bool(progress, "progress", owner=_OWNER)
     seeds = as_seed_sequence(rng, _OWNER).spawn(n_runs)
     sets = list(action_sets)

@@ -893,7 +893,10 @@ def split_half_reliability(runs, *, n_splits: int = 200, rng=None) -> SplitHalf:
     owner = "split_half_reliability"
     y = _check_runs(runs, "runs", owner)
     if y.shape[0] < 3:
-        raise ValueError(f"At least 3 items are needed for a rank correlation; got {y.shape[0]}.")
+        raise ValueError(
+            f"The 'runs' parameter of {owner} needs at least 3 items (rows) for a rank "
+            f"correlation; got {y.shape[0]}."
+        )
     if y.shape[1] < 2:
         raise ValueError(
             f"The 'runs' parameter of {owner} needs at least 2 runs per item (columns) to "

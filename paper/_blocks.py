@@ -9,21 +9,19 @@ from pathlib import Path
 
 
 def _pattern(name: str) -> re.Pattern:
-    return re.compile(rf"(<!-- generated:{name} -->\n).*?(<!-- /generated:{name} -->)", re.S)
+    """Groups: the start marker with its newline, the body, the end marker."""
+    return re.compile(rf"(<!-- generated:{name} -->\n)(.*?)(<!-- /generated:{name} -->)", re.S)
 
 
 def replace_block(text: str, name: str, body: str) -> str:
     """``text`` with the body of its block ``name`` replaced (unchanged if it has none)."""
-    pattern = _pattern(name)
-    if not pattern.search(text):
-        return text
-    return pattern.sub(lambda m: m.group(1) + body + m.group(2), text)
+    return _pattern(name).sub(lambda m: m.group(1) + body + m.group(3), text)
 
 
 def block_body(text: str, name: str) -> str:
     """The body of block ``name`` of ``text`` ("" if absent)."""
-    found = re.search(rf"<!-- generated:{name} -->\n(.*?)<!-- /generated:{name} -->", text, re.S)
-    return found.group(1) if found else ""
+    found = _pattern(name).search(text)
+    return found.group(2) if found else ""
 
 
 def write_block(doc: Path, name: str, body: str, header: str = "") -> None:

@@ -503,19 +503,20 @@ def posthoc_mediated(protocol: dict, med: dict) -> list[str]:
              "| frames | n | mean M, the paper's | mean learning (z) | "
              + " | ".join(f"rho {LABELS[p]}" for p in ("M_paper", "M_4", "success_rate"))
              + " |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    means = {p: med["xs"][p].mean(1) for p in ("M_paper", "M_4", "success_rate")}
     for label, sel in (("all", np.ones_like(axis)), ("with a world axis", axis),
                        ("without", ~axis)):  # fmt: skip
-        cells = [label, str(sel.sum()), f"{med['xs']['M_paper'].mean(1)[sel].mean():.3f}",
+        cells = [label, str(sel.sum()), f"{means['M_paper'][sel].mean():.3f}",
                  f"{med['learning'][sel].mean():+.2f}"]  # fmt: skip
-        for p in ("M_paper", "M_4", "success_rate"):
-            x, y = med["xs"][p].mean(1)[sel], med["learning"][sel]
+        for x_all in means.values():
+            x, y = x_all[sel], med["learning"][sel]
             if sel.sum() < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:  # the smoke scale's few sets
                 cells.append("–")
                 continue
             r = rank_correlation(x, y, n_bootstrap=2000, n_permutations=20_000, rng=seed)
             cells.append(f"{_f(r.spearman)} {_interval(r.spearman_ci)} p {_p(r.p_value)}")
         lines.append("| " + " | ".join(cells) + " |")
-    m = med["xs"]["M_paper"].mean(1)
+    m = means["M_paper"]
     rho_a, rho_b = (stats.spearmanr(m, y.mean(1)).statistic
                     if np.ptp(m) > 0 and np.ptp(y.mean(1)) > 0 else math.nan
                     for y in (med["ya"], med["yb"]))  # fmt: skip
