@@ -22,6 +22,7 @@ __all__ = [
     "Terminated",
     "deferred_signals",
     "exit_within",
+    "raise_if_terminated",
     "raise_on_sigterm",
     "watch_parent",
 ]
@@ -34,8 +35,36 @@ class Terminated(KeyboardInterrupt):
     shutdown) exactly as Ctrl-C does, and code that handles one handles both."""
 
 
+# A SIGTERM that arrived while a destructor ran, until raised. Python ignores an exception
+# raised inside ``__del__`` ("Exception ignored in ..."): raised there, the signal would be
+# lost (seen in CI, inside a pymunk scene's ``__del__``), so it waits for raise_if_terminated.
+_received: list[int] = []
+
+
+def _in_destructor(frame) -> bool:
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
+
+
 def _raise_terminated(signum, frame):
+    if _in_destructor(frame):
+        _received.append(signum)
+        return
     raise Terminated(f"signal {signal.Signals(signum).name}")
+
+
+def raise_if_terminated() -> None:
+    """Raise :class:`Terminated` if a SIGTERM arrived under :func:`raise_on_sigterm` while a
+    destructor (``__del__``) ran, where its exception would have been ignored; a no-op
+    otherwise. Long loops call it between items so that such a signal still stops them."""
+    if _received:
+        signum = _received.pop()
+        _received.clear()
+        raise Terminated(f"signal {signal.Signals(signum).name} (raised late: it arrived "
+                         "inside a destructor, which cannot raise)")  # fmt: skip
 
 
 @contextlib.contextmanager
@@ -44,7 +73,9 @@ def raise_on_sigterm():
 
     Python's default for SIGTERM ends the process at once: no ``finally`` runs, nothing is
     recorded and a process pool's workers are left running. A handler the caller installed
-    itself is respected (left in place); outside the main thread nothing is changed.
+    itself is respected (left in place); outside the main thread nothing is changed. A signal
+    that arrives while a destructor runs is raised by :func:`raise_if_terminated` or, at the
+    latest, when the block ends.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -54,9 +85,12 @@ def raise_on_sigterm():
         yield
         return
     signal.signal(signal.SIGTERM, _raise_terminated)
+    _received.clear()
     try:
         yield
+        raise_if_terminated()  # the block finished although a SIGTERM came: still stop
     finally:
+        _received.clear()
         signal.signal(signal.SIGTERM, previous)
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import cloudpickle
 from tqdm.auto import tqdm
 
-from infocontrol._longrun import raise_on_sigterm, watch_parent
+from infocontrol._longrun import raise_if_terminated, raise_on_sigterm, watch_parent
 from infocontrol._validation import check_int
 from infocontrol.exceptions import StoreWarning
 
@@ -292,6 +292,7 @@ def run_units(
             results[i] = ds
             report.computed += 1
             report.computed_indices.append(i)
+            raise_if_terminated()  # a SIGTERM that a destructor swallowed still stops the run
     return results
 
 

@@ -6,9 +6,11 @@ import errno
 import json
 import os
 import re
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -349,3 +351,44 @@ def test_sigterm_while_a_dask_local_cluster_starts_is_recorded(tmp_path, script)
     (record,) = [json.loads(line) for line in (out / "runs.jsonl").read_text().splitlines()]
     assert record["status"] == "terminated (SIGTERM)" and record["units_computed"] == 0
     assert record["executor"] == "dask-local 1"
+
+
+class _SignalsInItsDestructor:
+    """Sends SIGTERM from its ``__del__``, where Python ignores a raised exception ("Exception
+    ignored in ..."): a pymunk scene's destructor lost a SIGTERM that way in CI."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(0.05)  # the handler runs here, inside the destructor
+
+
+def _unit_dropping_a_destructor(config):
+    _SignalsInItsDestructor()  # created and destroyed at once
+    return _unit(config)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_a_sigterm_that_a_destructor_swallowed_still_stops_the_run(tmp_path):
+    from infocontrol._longrun import Terminated
+
+    store, report = UnitStore(tmp_path / "units"), RunReport()
+    configs = [{"i": i, "grid": "destructor"} for i in range(5)]
+    with pytest.raises(Terminated, match="destructor"):
+        run_units(_unit_dropping_a_destructor, configs, store=store, executor="serial",
+                  progress=False, report=report)  # fmt: skip
+    # it stops after the unit in whose destructor the signal came, and that unit is kept
+    assert report.computed == 1 and store.check(configs[0]) == "ok"
+    assert store.check(configs[1]) != "ok"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is restored
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_a_swallowed_sigterm_is_raised_when_the_block_ends_at_the_latest():
+    from infocontrol._longrun import Terminated, raise_on_sigterm
+
+    with pytest.raises(Terminated, match="destructor"), raise_on_sigterm():
+        _SignalsInItsDestructor()
+        finished = True  # the block goes on: a destructor cannot raise
+    assert finished
+    with raise_on_sigterm():  # and the next block starts clean
+        pass
